@@ -1,0 +1,74 @@
+"""Reading panoramas: JPEG or PNG, 8- or 16-bit, grey, RGB or RGBA, any 2:1 size."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from gprcli.errors import InputError
+
+# Width and height may differ from 2:1 by this fraction (some cameras write 5376 x 2690, say).
+ASPECT_TOLERANCE = 0.01
+
+
+def read_panorama(path: str | os.PathLike, size: tuple[int, int] | None = None) -> np.ndarray:
+    """Read an equirectangular panorama as float32 RGB in [0, 1], shape (H, W, 3).
+
+    Args:
+        path: image file.
+        size: (W, H) to resize to (area interpolation), or None to keep the file's size.
+    Raises:
+        InputError: the file is missing, unreadable, truncated or not 2:1; the message names the file.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: no such file")
+    if not path.is_file():
+        raise InputError(f"{path}: not a file")
+    data = np.fromfile(str(path), dtype=np.uint8)
+    if data.size == 0:
+        raise InputError(f"{path}: the file is empty")
+    if not _looks_complete(data):
+        raise InputError(f"{path}: the image is truncated")
+    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise InputError(f"{path}: not a readable JPEG or PNG image")
+    return to_rgb_float(image, path, size)
+
+
+def _looks_complete(data: np.ndarray) -> bool:
+    """JPEG must end with EOI and PNG with IEND; OpenCV decodes a cut file silently otherwise."""
+    head = data[:8].tobytes()
+    if head[:2] == b"\xff\xd8":
+        tail = data[-64:].tobytes()
+        return b"\xff\xd9" in tail
+    if head == b"\x89PNG\r\n\x1a\n":
+        return data[-12:].tobytes()[4:8] == b"IEND"
+    return True
+
+
+def to_rgb_float(image: np.ndarray, name: str | os.PathLike = "image", size=None) -> np.ndarray:
+    """Any OpenCV-decoded image (BGR order, grey, BGRA; uint8 or uint16) -> float32 RGB (H, W, 3)."""
+    if image.dtype == np.uint16:
+        image = image.astype(np.float32) / 65535.0
+    elif image.dtype == np.uint8:
+        image = image.astype(np.float32) / 255.0
+    else:
+        image = image.astype(np.float32)
+    if image.ndim == 2:
+        image = np.repeat(image[:, :, None], 3, axis=2)
+    elif image.shape[2] == 4:
+        image = image[:, :, :3]  # BGRA: drop alpha
+    elif image.shape[2] == 1:
+        image = np.repeat(image, 3, axis=2)
+    image = image[:, :, ::-1]  # BGR -> RGB
+    h, w = image.shape[:2]
+    if abs(w / h - 2.0) > 2.0 * ASPECT_TOLERANCE:
+        raise InputError(f"{name}: {w}x{h} is not an equirectangular panorama (width must be 2 x height)")
+    if size is not None and (w, h) != tuple(size):
+        interp = cv2.INTER_AREA if w > size[0] else cv2.INTER_LINEAR
+        image = cv2.resize(np.ascontiguousarray(image), tuple(size), interpolation=interp)
+    return np.ascontiguousarray(image, dtype=np.float32)

@@ -1,0 +1,73 @@
+import numpy as np
+import pytest
+
+from gprcli.errors import GeometryError
+from gprcli.geometry import equirect as eq
+from gprcli.geometry.polygon import iou
+from gprcli.layout import LayoutConfig, dominant_direction, layout_from_boundaries
+from tests.helpers import boundaries, room, visible_polygon
+
+
+@pytest.mark.parametrize("name", ["convex", "L", "T", "U"])
+@pytest.mark.parametrize("degrees", [0.0, 17.0, 33.3, 71.0, -128.0])
+@pytest.mark.parametrize("manhattan", [False, True])
+def test_polygon_round_trip_through_256_columns(name, degrees, manhattan):
+    polygon = room(name, degrees)
+    u, ceiling_v, floor_v = boundaries(polygon, height=1.7)
+    layout = layout_from_boundaries(ceiling_v, floor_v, u, LayoutConfig(manhattan=manhattan))
+    assert layout.height == pytest.approx(1.7, rel=1e-9)
+    if name != "U":
+        assert iou(layout.polygon, polygon) >= 0.99
+    elif not manhattan:
+        # Parts of the U's arms are hidden from the camera: compare with what the camera sees.
+        assert iou(layout.polygon, visible_polygon(polygon)) >= 0.99
+    else:
+        # A Manhattan fit squares off the occlusion edges, which are not walls.
+        assert iou(layout.polygon, visible_polygon(polygon)) >= 0.95
+
+
+def test_manhattan_gives_few_perpendicular_corners():
+    polygon = room("L", 23.0)
+    u, cv, fv = boundaries(polygon, 1.6)
+    layout = layout_from_boundaries(cv, fv, u, LayoutConfig(manhattan=True))
+    assert len(layout.polygon) == 6
+    edges = np.roll(layout.polygon, -1, 0) - layout.polygon
+    e = edges / np.linalg.norm(edges, axis=1, keepdims=True)
+    np.testing.assert_allclose(np.abs((e * np.roll(e, -1, 0)).sum(1)), 0.0, atol=1e-9)
+
+
+def test_dominant_direction_recovers_rotation():
+    for degrees in [0.0, 12.0, 40.0, -30.0]:
+        p = room("T", degrees)
+        d = np.degrees(dominant_direction(p))
+        # Walls run along x, so the dominant direction equals -degrees modulo 90 (R_y turns (X, Z)).
+        assert ((d + degrees + 45) % 90 - 45) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_noisy_boundaries_still_give_the_room():
+    rng = np.random.default_rng(0)
+    polygon = room("L", 8.0)
+    u, cv, fv = boundaries(polygon, 1.6)
+    cv = cv + rng.normal(0, 0.004, cv.shape)
+    fv = fv + rng.normal(0, 0.004, fv.shape)
+    layout = layout_from_boundaries(cv, fv, u)
+    assert iou(layout.polygon, polygon) > 0.95
+    assert layout.height == pytest.approx(1.6, rel=0.03)
+
+
+def test_bad_boundaries_raise():
+    with pytest.raises(GeometryError):
+        layout_from_boundaries(np.zeros(3), np.zeros(3))
+    with pytest.raises(GeometryError):
+        layout_from_boundaries(np.full(16, np.nan), np.full(16, 0.3))
+    with pytest.raises(GeometryError):
+        layout_from_boundaries(np.full(16, -0.3), np.full(8, 0.3))
+
+
+def test_layout_points_lie_on_boundaries():
+    polygon = room("convex")
+    u, cv, fv = boundaries(polygon, 1.6, n=64)
+    layout = layout_from_boundaries(cv, fv, u)
+    uu, d = eq.points_to_depth(layout.points)
+    np.testing.assert_allclose(uu, u, atol=1e-12)
+    np.testing.assert_allclose(d, layout.depth, atol=1e-12)

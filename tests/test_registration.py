@@ -1,0 +1,137 @@
+import math
+
+import numpy as np
+import pytest
+
+from gprcli.geometry import equirect as eq
+from gprcli.geometry.polygon import horizon_depth
+from gprcli.geometry.pose import Pose
+from gprcli.layout import layout_from_boundaries
+from gprcli.registration import fit_rigid, ransac_rigid, register_prediction, sample_cyclic
+from gprcli.types import Prediction
+from tests.helpers import boundaries, room
+
+GT = Pose(37.3, (1.08, -0.55))  # a_from_b
+
+
+def two_views(name="L", a_from_b=GT, n=256, height=1.65):
+    """Layouts of views A (at the origin) and B (at a_from_b) of one room, and the exact Prediction."""
+    room_a = room(name)
+    room_b = a_from_b.inverse().apply(room_a)
+    u = eq.column_centres(n)
+    layouts, corr, covis = [], [], []
+    for own, other_from_own, other_room in (
+        (room_a, a_from_b.inverse(), room_b),
+        (room_b, a_from_b, room_a),
+    ):
+        _, cv, fv = boundaries(own, height, n)
+        layouts.append(layout_from_boundaries(cv, fv, u))
+        points = eq.depth_to_points(horizon_depth(own, u), u)
+        u_other, d_other = eq.points_to_depth(other_from_own.apply(points))
+        seen = np.abs(horizon_depth(other_room, u_other) - d_other) < 1e-6
+        corr.append(u_other)
+        covis.append(seen.astype(float))
+    _, cva, fva = boundaries(room_a, height, n)
+    _, cvb, fvb = boundaries(room_b, height, n)
+    pred = Prediction(u, np.stack([cva, cvb]), np.stack([fva, fvb]), np.stack(corr), np.stack(covis))
+    return layouts[0], layouts[1], pred
+
+
+def pose_error(pose, gt):
+    return abs((pose.rotation_deg - gt.rotation_deg + 180) % 360 - 180), float(np.linalg.norm(pose.t - gt.t))
+
+
+@pytest.mark.parametrize("name", ["convex", "L", "T"])
+def test_exact_pose_from_noiseless_correspondences(name):
+    layout_a, layout_b, pred = two_views(name)
+    result = register_prediction(layout_a, layout_b, pred)
+    assert result.ok, result.reason
+    rot_err, t_err = pose_error(result.a_from_b, GT)
+    assert rot_err < 0.01
+    assert t_err < 1e-3
+    assert 0.5 < result.confidence <= 1.0
+    assert result.inliers > 100
+
+
+def test_pose_with_half_outliers_and_noise():
+    rng = np.random.default_rng(0)
+    b = rng.uniform(-3, 3, (400, 2))
+    a = GT.apply(b)
+    a = a + rng.normal(0, 0.01, a.shape) * np.linalg.norm(a, axis=1, keepdims=True)
+    outliers = rng.random(len(a)) < 0.5
+    a[outliers] = rng.uniform(-4, 4, (outliers.sum(), 2))
+    result = ransac_rigid(a, b)
+    assert result.ok, result.reason
+    rot_err, t_err = pose_error(result.a_from_b, GT)
+    assert rot_err < 0.5
+    assert t_err < 0.02
+    assert result.correspondences == 400
+    assert abs(result.inliers - (~outliers).sum()) < 40
+
+
+def test_ransac_is_deterministic():
+    rng = np.random.default_rng(3)
+    b = rng.uniform(-3, 3, (100, 2))
+    a = GT.apply(b) + rng.normal(0, 0.02, b.shape)
+    r1, r2 = ransac_rigid(a, b), ransac_rigid(a, b)
+    assert r1 == r2
+
+
+def test_prediction_with_shuffled_correspondences_is_robust():
+    layout_a, layout_b, pred = two_views("L")
+    rng = np.random.default_rng(1)
+    corr = pred.correspondence.copy()
+    bad = rng.random(corr.shape) < 0.4
+    corr[bad] = rng.random(bad.sum())
+    noisy = Prediction(pred.u, pred.ceiling_v, pred.floor_v, corr, pred.covisibility)
+    result = register_prediction(layout_a, layout_b, noisy)
+    rot_err, t_err = pose_error(result.a_from_b, GT)
+    assert rot_err < 0.1 and t_err < 0.01
+
+
+def test_degenerate_inputs_fail_with_reason():
+    layout_a, layout_b, pred = two_views("convex")
+    none_seen = Prediction(pred.u, pred.ceiling_v, pred.floor_v, pred.correspondence, np.zeros_like(pred.covisibility))
+    result = register_prediction(layout_a, layout_b, none_seen)
+    assert result.status == "failed" and "co-visible" in result.reason and result.a_from_b is None
+
+    one = ransac_rigid(np.ones((1, 2)), np.ones((1, 2)))
+    assert one.status == "failed" and "2 or more" in one.reason
+
+    t = np.linspace(-2, 2, 50)
+    line_b = np.stack([t, 0.5 * t + 1], -1)
+    on_line = ransac_rigid(GT.apply(line_b), line_b)
+    assert on_line.status == "failed" and "line" in on_line.reason
+
+    nan = ransac_rigid(np.full((10, 2), np.nan), np.zeros((10, 2)))
+    assert nan.status == "failed"
+
+    random = np.random.default_rng(0)
+    noise = ransac_rigid(random.uniform(-3, 3, (200, 2)), random.uniform(-3, 3, (200, 2)))
+    assert noise.status == "failed" or noise.confidence < 0.2
+
+
+def test_fit_rigid_exact():
+    rng = np.random.default_rng(2)
+    b = rng.normal(size=(5, 2))
+    pose = fit_rigid(GT.apply(b), b)
+    assert pose.rotation_deg == pytest.approx(GT.rotation_deg)
+    np.testing.assert_allclose(pose.t, GT.t, atol=1e-12)
+
+
+def test_sample_cyclic_wraps_around_the_seam():
+    u = eq.column_centres(8)
+    values = np.arange(8.0)
+    assert sample_cyclic(values, u, np.array([u[3]]))[0] == pytest.approx(3.0)
+    # Halfway between the last column and the first, across the seam.
+    assert sample_cyclic(values, u, np.array([0.0]))[0] == pytest.approx(3.5)
+    assert sample_cyclic(values, u, np.array([1.0 - 0.5 / 16]))[0] == pytest.approx(7 * 0.75 + 0.0 * 0.25)
+
+
+def test_large_rotation_and_seam_crossing():
+    gt = Pose(-170.0, (-0.8, 1.2))
+    layout_a, layout_b, pred = two_views("convex", gt)
+    result = register_prediction(layout_a, layout_b, pred)
+    rot_err, t_err = pose_error(result.a_from_b, gt)
+    assert rot_err < 0.01 and t_err < 1e-3
+    assert math.isfinite(result.confidence)

@@ -14,9 +14,9 @@ from tests.helpers import boundaries, room
 GT = Pose(37.3, (1.08, -0.55))  # a_from_b
 
 
-def two_views(name="L", a_from_b=GT, n=256, height=1.65):
+def two_views(name="L", a_from_b=GT, n=256, height=1.65, room_a=None):
     """Layouts of views A (at the origin) and B (at a_from_b) of one room, and the exact Prediction."""
-    room_a = room(name)
+    room_a = room(name) if room_a is None else room_a
     room_b = a_from_b.inverse().apply(room_a)
     u = eq.column_centres(n)
     layouts, corr, covis = [], [], []

@@ -1,0 +1,165 @@
+"""`gpr eval`: score a registration method on ZInD-format pairs with the metrics of DESIGN section 4.
+
+Every method goes through the same layout, registration and fusion code; ``oracle`` feeds the ground-truth
+per-column targets through it, which measures the ceiling of the chain.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import logging
+import math
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from shapely.ops import unary_union
+
+from gprcli.atomic import write_text
+from gprcli.data.targets import layout_depth_map, pair_targets
+from gprcli.data.zind import Pair
+from gprcli.errors import GprError, InputError
+from gprcli.fusion import fuse
+from gprcli.geometry.polygon import from_shapely, largest_polygon, to_shapely
+from gprcli.geometry.pose import Pose
+from gprcli.layout import LayoutConfig
+from gprcli.metrics import (
+    PairResult,
+    delta1,
+    iou2d,
+    iou3d,
+    rotation_error_deg,
+    translation_error,
+    translation_error_deg,
+)
+from gprcli.pipeline import Estimator, PairEstimate, estimate_from_prediction
+from gprcli.registration import RansacConfig
+
+log = logging.getLogger(__name__)
+
+EVAL_METHODS = ("gprnet", "sift", "oracle")
+DEPTH_MAP_WIDTH = 512
+
+
+def joint_visible_layout(pair: Pair) -> np.ndarray:
+    """GT of the two-view protocol: the union of both panoramas' ``layout_visible`` in A's frame."""
+    union = unary_union([to_shapely(pair.a.layout_visible), to_shapely(pair.a_from_b.apply(pair.b.layout_visible))])
+    return from_shapely(largest_polygon(union))
+
+
+def score_pair(pair: Pair, estimate: PairEstimate, seconds: float) -> PairResult:
+    """Per-pair metrics of one estimate against the pair's ground truth."""
+    reg = estimate.registration
+    if not reg.ok:
+        return PairResult(key=pair.key, failed=True, seconds=seconds, reason=reg.reason)
+    gt = pair.a_from_b
+    pred = reg.a_from_b
+    scale_known = reg.extra.get("translation_scale_known", True)
+    t_err = translation_error(pred, gt) if scale_known else None
+    metres = pair.a.meters_per_unit
+    plan = fuse([estimate.layout_a, estimate.layout_b], [Pose.identity(), pred])
+    gt_height = pair.a.ceiling_height
+    visible = joint_visible_layout(pair)
+    complete = pair.a.layout_complete
+    try:
+        d_pred = layout_depth_map(plan.polygon, plan.height, DEPTH_MAP_WIDTH)
+        d_gt = layout_depth_map(visible, gt_height, DEPTH_MAP_WIDTH)
+        d1 = delta1(d_pred, d_gt)
+    except GprError as err:
+        log.warning("%s: no delta_1 (%s)", pair.key, err)
+        d1 = None
+    return PairResult(
+        key=pair.key,
+        rot_err_deg=rotation_error_deg(pred, gt),
+        trans_err_deg=translation_error_deg(pred, gt),
+        trans_err=t_err,
+        trans_err_m=t_err * metres if (t_err is not None and metres is not None) else None,
+        iou2d_visible=iou2d(plan.polygon, visible),
+        iou3d_visible=iou3d(plan.polygon, plan.height, visible, gt_height),
+        delta1=d1,
+        iou2d_complete=iou2d(plan.polygon, complete),
+        iou3d_complete=iou3d(plan.polygon, plan.height, complete, gt_height),
+        seconds=seconds,
+    )
+
+
+def evaluate(
+    pairs: list[Pair],
+    method: str = "gprnet",
+    weights: str | os.PathLike | None = None,
+    columns: int = 256,
+    layout_config: LayoutConfig = LayoutConfig(),
+    ransac_config: RansacConfig = RansacConfig(),
+    progress: Callable[[int], None] | None = None,
+    estimator: Estimator | None = None,
+) -> list[PairResult]:
+    """Run ``method`` on every pair and score it.
+
+    Args:
+        pairs: ZInD pairs (images are needed except for ``oracle``).
+        method: "gprnet", "sift" or "oracle".
+        columns: columns of the oracle's GT targets (the network has its own).
+        progress: optional callable(advance) called once per pair.
+        estimator: reuse an already loaded estimator (e.g. a model being trained).
+    Returns:
+        One :class:`PairResult` per pair; a pair whose estimate raised a domain error counts as failed
+        with the error as its reason.
+    """
+    if method not in EVAL_METHODS:
+        raise InputError(f"unknown method {method!r}; choose one of {', '.join(EVAL_METHODS)}")
+    if method != "oracle":
+        if estimator is None:
+            estimator = Estimator(method, weights, layout_config, ransac_config)
+        estimator.model  # noqa: B018 - load the weights now: a missing file is one error, not one per pair
+    results = []
+    for pair in pairs:
+        start = time.perf_counter()
+        try:
+            if method == "oracle":
+                estimate = estimate_from_prediction(pair_targets(pair, columns), layout_config, ransac_config, "oracle")
+            else:
+                if pair.a.image_path is None or pair.b.image_path is None:
+                    raise InputError(f"{pair.key}: images missing")
+                image_a, image_b = estimator.read(pair.a.image_path), estimator.read(pair.b.image_path)
+                full = method == "sift"
+                estimate = estimator.estimate(
+                    image_a,
+                    image_b,
+                    _read_full(pair.a.image_path) if full else None,
+                    _read_full(pair.b.image_path) if full else None,
+                )
+            seconds = time.perf_counter() - start
+            results.append(score_pair(pair, estimate, seconds))
+        except GprError as err:
+            log.warning("%s: %s", pair.key, err)
+            results.append(PairResult(key=pair.key, failed=True, seconds=time.perf_counter() - start, reason=str(err)))
+        if progress is not None:
+            progress(1)
+    return results
+
+
+def _read_full(path: Path) -> np.ndarray:
+    from gprcli.image import read_panorama
+
+    return read_panorama(path, (1024, 512))
+
+
+def write_csv(results: list[PairResult], path: str | os.PathLike) -> None:
+    """Per-pair results as CSV (one row per pair, the PairResult fields as columns)."""
+    fields = [f.name for f in dataclasses.fields(PairResult)]
+    import io
+
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=fields)
+    writer.writeheader()
+    for r in results:
+        writer.writerow({k: ("" if v is None else v) for k, v in dataclasses.asdict(r).items()})
+    write_text(path, buf.getvalue())
+
+
+def json_safe(summary: dict) -> dict:
+    """NaN -> None so the report is strict JSON."""
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in summary.items()}

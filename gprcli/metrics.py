@@ -1,0 +1,193 @@
+"""Evaluation metrics (``shared/DESIGN.md`` section 4): pose errors, mAA, 2D/3D IoU, delta_1 and the summary.
+
+Poses are :class:`~gprcli.geometry.pose.Pose` values ``a_from_b`` (degrees, camera-height units);
+polygons are (K, 2) floor-plane (X, Z) arrays or shapely polygons in one common frame (camera A's).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from shapely.geometry import Polygon
+
+from gprcli.geometry.polygon import to_shapely
+from gprcli.geometry.pose import Pose, wrap_degrees
+
+# delta_1 threshold: a pixel is right when max(d_pred / d_gt, d_gt / d_pred) < DELTA1_THRESHOLD.
+DELTA1_THRESHOLD = 1.25
+
+
+def rotation_error_deg(pred: Pose, gt: Pose) -> float:
+    """|wrap(rot_pred - rot_gt)| in degrees, in [0, 180]."""
+    return float(abs(wrap_degrees(pred.rotation_deg - gt.rotation_deg)))
+
+
+def translation_error_deg(pred: Pose, gt: Pose) -> float:
+    """Angle in degrees, in [0, 180], between the predicted and GT translation directions.
+
+    No sign folding (GPR-Net's translation has a known sign). NaN when either translation is zero (no
+    direction); :func:`mAA` counts NaN as wrong.
+    """
+    a, b = pred.t, gt.t
+    na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
+    if na == 0.0 or nb == 0.0:
+        return math.nan
+    # atan2 of |cross| and dot is accurate for small angles, where acos of the cosine is not.
+    return math.degrees(math.atan2(abs(a[0] * b[1] - a[1] * b[0]), float(a @ b)))
+
+
+def translation_error(pred: Pose, gt: Pose) -> float:
+    """|t_pred - t_gt| in camera heights (multiply by the camera height in metres for metres)."""
+    return float(np.linalg.norm(pred.t - gt.t))
+
+
+def mAA(errors: Iterable[float | None], max_threshold: int) -> float:
+    """Mean average accuracy: the mean over thresholds 1, 2, ..., max_threshold (degrees) of the
+    fraction of errors strictly below the threshold.
+
+    None, NaN and inf (failed pairs) count as wrong at every threshold. NaN for an empty list.
+    """
+    if max_threshold < 1:
+        raise ValueError(f"max_threshold must be at least 1, got {max_threshold}")
+    e = _errors(errors)
+    if len(e) == 0:
+        return math.nan
+    thresholds = np.arange(1, int(max_threshold) + 1, dtype=np.float64)
+    return float((e[None, :] < thresholds[:, None]).mean())
+
+
+def _errors(errors: Iterable[float | None]) -> np.ndarray:
+    """Errors -> float array with failed entries (None, NaN) as inf."""
+    e = np.array([math.inf if x is None else float(x) for x in errors], dtype=np.float64)
+    e[np.isnan(e)] = math.inf
+    return e
+
+
+def _poly(p: np.ndarray | Polygon) -> Polygon:
+    return p if isinstance(p, Polygon) else to_shapely(p)
+
+
+def iou2d(pred: np.ndarray | Polygon, gt: np.ndarray | Polygon) -> float:
+    """2D intersection over union of two floor polygons in one frame; 0 when the union is empty."""
+    pp, pg = _poly(pred), _poly(gt)
+    union = pp.union(pg).area
+    return float(pp.intersection(pg).area / union) if union > 0 else 0.0
+
+
+def iou3d(pred: np.ndarray | Polygon, h_pred: float, gt: np.ndarray | Polygon, h_gt: float) -> float:
+    """3D IoU of two prisms standing on one floor: polygon extruded to its floor-to-ceiling height.
+
+    IoU = A_int min(h_p, h_g) / (A_p h_p + A_g h_g - A_int min(h_p, h_g)); heights in camera heights
+    (any common unit). 0 when the union is empty.
+    """
+    pp, pg = _poly(pred), _poly(gt)
+    inter = pp.intersection(pg).area * min(h_pred, h_gt)
+    union = pp.area * h_pred + pg.area * h_gt - inter
+    return float(inter / union) if union > 0 else 0.0
+
+
+def delta1(pred_depth: np.ndarray, gt_depth: np.ndarray, threshold: float = DELTA1_THRESHOLD) -> float:
+    """Fraction of pixels with max(d_pred / d_gt, d_gt / d_pred) < threshold.
+
+    Args:
+        pred_depth, gt_depth: dense layout-depth maps of the same shape (H, W), e.g. from
+            :func:`gprcli.data.targets.layout_depth_map`.
+    Returns:
+        The fraction over pixels whose GT depth is finite and positive; a prediction that is not finite
+        or not positive there counts as wrong. NaN when no pixel has a valid GT.
+    """
+    p, g = np.asarray(pred_depth, dtype=np.float64), np.asarray(gt_depth, dtype=np.float64)
+    if p.shape != g.shape:
+        raise ValueError(f"depth maps differ in shape: {p.shape} vs {g.shape}")
+    valid = np.isfinite(g) & (g > 0)
+    if not valid.any():
+        return math.nan
+    p, g = p[valid], g[valid]
+    ok = np.isfinite(p) & (p > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(ok, np.maximum(p / g, g / p), np.inf)
+    return float((ratio < threshold).mean())
+
+
+@dataclass(frozen=True)
+class PairResult:
+    """The per-pair numbers of an evaluation.
+
+    Attributes:
+        key: the pair's name.
+        failed: registration gave no pose; the pose errors are then None.
+        rot_err_deg, trans_err_deg: pose errors in degrees (:func:`rotation_error_deg`,
+            :func:`translation_error_deg`).
+        trans_err: |t_pred - t_gt| in camera heights; trans_err_m the same in metres (None if unknown).
+        iou2d_visible, iou3d_visible: layout vs the union of both panos' ``layout_visible`` (frame A).
+        delta1: delta_1 of the layout-depth map from camera A.
+        iou2d_complete, iou3d_complete: layout vs ``layout_complete``.
+        seconds: wall time spent on the pair.
+        reason: why the pair failed, if it did.
+    """
+
+    key: str
+    failed: bool = False
+    rot_err_deg: float | None = None
+    trans_err_deg: float | None = None
+    trans_err: float | None = None
+    trans_err_m: float | None = None
+    iou2d_visible: float | None = None
+    iou3d_visible: float | None = None
+    delta1: float | None = None
+    iou2d_complete: float | None = None
+    iou3d_complete: float | None = None
+    seconds: float = 0.0
+    reason: str | None = None
+
+
+AGGREGATE_KEYS = (
+    "R_mAA@5", "R_mAA@10", "T_mAA@5", "T_mAA@10", "rot_err_median", "trans_err_median",
+    "trans_err_median_m", "iou2d_visible", "iou3d_visible", "delta1", "iou2d_complete", "iou3d_complete",
+    "pairs", "failed", "seconds_per_pair",
+)
+_LAYOUT_FIELDS = ("iou2d_visible", "iou3d_visible", "delta1", "iou2d_complete", "iou3d_complete")
+
+
+def _median(values: Sequence[float | None]) -> float:
+    v = np.array([x for x in values if x is not None and math.isfinite(x)], dtype=np.float64)
+    return float(np.median(v)) if len(v) else math.nan
+
+
+def aggregate(records: Sequence[PairResult]) -> dict:
+    """Summarise per-pair results into the fixed keys of :data:`AGGREGATE_KEYS`.
+
+    - ``R_mAA@X`` / ``T_mAA@X``: :func:`mAA` of rotation / translation-direction errors over all pairs;
+      a failed pair is wrong at every threshold.
+    - ``rot_err_median``, ``trans_err_median`` (degrees) and ``trans_err_median_m`` (metres, pairs with
+      a known scale only): medians over the pairs that were registered (failed pairs are excluded here
+      and counted in ``failed``); NaN when there are none.
+    - Layout means (``iou2d_*``, ``iou3d_*``, ``delta1``): over all pairs, a failed pair (or a pair with
+      no layout value) counts as 0.
+    - ``pairs``, ``failed``: counts; ``seconds_per_pair``: mean wall time per pair.
+    Every value is NaN (counts 0) for an empty list.
+    """
+    n = len(records)
+    ok = [r for r in records if not r.failed]
+    rot = [None if r.failed else r.rot_err_deg for r in records]
+    trans = [None if r.failed else r.trans_err_deg for r in records]
+    out: dict = {
+        "R_mAA@5": mAA(rot, 5) if n else math.nan,
+        "R_mAA@10": mAA(rot, 10) if n else math.nan,
+        "T_mAA@5": mAA(trans, 5) if n else math.nan,
+        "T_mAA@10": mAA(trans, 10) if n else math.nan,
+        "rot_err_median": _median([r.rot_err_deg for r in ok]),
+        "trans_err_median": _median([r.trans_err_deg for r in ok]),
+        "trans_err_median_m": _median([r.trans_err_m for r in ok]),
+    }
+    for field in _LAYOUT_FIELDS:
+        values = [0.0 if r.failed or getattr(r, field) is None or not math.isfinite(getattr(r, field))
+                  else float(getattr(r, field)) for r in records]
+        out[field] = float(np.mean(values)) if n else math.nan
+    out["pairs"] = n
+    out["failed"] = n - len(ok)
+    out["seconds_per_pair"] = float(np.mean([r.seconds for r in records])) if n else math.nan
+    return {key: out[key] for key in AGGREGATE_KEYS}

@@ -1,0 +1,217 @@
+"""The user-facing chain: images -> Prediction -> Layout per view -> Pose -> FloorPlan.
+
+Methods that register a pair:
+- ``gprnet``: the network predicts boundaries, correspondence and covisibility; RANSAC gives the pose.
+- ``sift``: the network's boundaries give the layouts; SIFT bearings give the pose (:mod:`gprcli.sift`),
+  the layouts give the translation's length.
+- ``oracle`` (evaluation only): ground-truth per-column targets fed through the same code as a model's.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from gprcli.errors import InputError
+from gprcli.fusion import FloorPlan, fuse
+from gprcli.geometry.pose import Pose
+from gprcli.image import read_panorama
+from gprcli.layout import Layout, LayoutConfig, layout_from_boundaries
+from gprcli.registration import RansacConfig, Registration, register_prediction
+from gprcli.types import Prediction
+
+log = logging.getLogger(__name__)
+
+WEIGHTS_DIR = Path(__file__).parent / "weights"
+DEFAULT_WEIGHTS = WEIGHTS_DIR / "gprnet-lite0.safetensors"
+METHODS = ("gprnet", "sift")
+
+
+@dataclass(frozen=True)
+class PairEstimate:
+    """Everything estimated for one pair: both layouts, the per-column prediction and the registration."""
+
+    layout_a: Layout
+    layout_b: Layout
+    prediction: Prediction
+    registration: Registration
+
+
+def layouts_from_prediction(prediction: Prediction, config: LayoutConfig = LayoutConfig()) -> tuple[Layout, Layout]:
+    """Both views' layouts from a pair's per-column boundaries."""
+    return tuple(
+        layout_from_boundaries(prediction.ceiling_v[k], prediction.floor_v[k], prediction.u, config) for k in (0, 1)
+    )
+
+
+def estimate_from_prediction(
+    prediction: Prediction,
+    layout_config: LayoutConfig = LayoutConfig(),
+    ransac_config: RansacConfig = RansacConfig(),
+    method: str = "gprnet",
+) -> PairEstimate:
+    """Layouts and registration from a per-column prediction (a network's, or ground truth's)."""
+    layout_a, layout_b = layouts_from_prediction(prediction, layout_config)
+    registration = register_prediction(layout_a, layout_b, prediction, ransac_config, method)
+    return PairEstimate(layout_a, layout_b, prediction, registration)
+
+
+class Estimator:
+    """Registers pairs of panorama images with one method; loads the network once, lazily.
+
+    Args:
+        method: "gprnet" or "sift".
+        weights: checkpoint file; default the weights shipped in the package.
+        layout_config, ransac_config: post-processing settings.
+    """
+
+    def __init__(
+        self,
+        method: str = "gprnet",
+        weights: str | os.PathLike | None = None,
+        layout_config: LayoutConfig = LayoutConfig(),
+        ransac_config: RansacConfig = RansacConfig(),
+    ):
+        if method not in METHODS:
+            raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+        self.method = method
+        self.weights = Path(weights) if weights is not None else DEFAULT_WEIGHTS
+        self.layout_config = layout_config
+        self.ransac_config = ransac_config
+
+    @cached_property
+    def model(self):
+        from gprcli.model.checkpoint import load_checkpoint
+
+        if not self.weights.exists():
+            raise InputError(
+                f"{self.weights}: no such weights file"
+                + (" (the package ships none yet: train with `gpr train` and pass --weights)" if
+                   self.weights == DEFAULT_WEIGHTS else "")
+            )
+        model, config, _ = load_checkpoint(self.weights)
+        return model
+
+    @property
+    def input_size(self) -> tuple[int, int]:
+        config = self.model.config
+        return config.image_width, config.image_height
+
+    def read(self, path: str | os.PathLike) -> np.ndarray:
+        """A panorama at the network's input size."""
+        return read_panorama(path, self.input_size)
+
+    def predict(self, image_a: np.ndarray, image_b: np.ndarray) -> Prediction:
+        from gprcli.model.gprnet import predict
+
+        return predict(self.model, image_a, image_b)
+
+    def estimate(self, image_a: np.ndarray, image_b: np.ndarray, full_a=None, full_b=None) -> PairEstimate:
+        """Register B to A. ``full_a``/``full_b`` are the images at full size for feature methods."""
+        prediction = self.predict(image_a, image_b)
+        if self.method == "gprnet":
+            return estimate_from_prediction(prediction, self.layout_config, self.ransac_config, "gprnet")
+        from gprcli.sift import register_sift
+
+        layout_a, layout_b = layouts_from_prediction(prediction, self.layout_config)
+        registration = register_sift(
+            full_a if full_a is not None else image_a,
+            full_b if full_b is not None else image_b,
+            depth_a=layout_a.depth,
+            depth_b=layout_b.depth,
+            u_grid=prediction.u,
+            seed=self.ransac_config.seed,
+        )
+        return PairEstimate(layout_a, layout_b, prediction, registration)
+
+
+@dataclass(frozen=True)
+class Reconstruction:
+    """A multi-view result: the plan (None if some view could not be registered) and its parts."""
+
+    plan: FloorPlan | None
+    layouts: list[Layout]
+    poses: list[Pose | None]
+    edges: list[tuple[int, int, Registration]]  # (parent, child, registration child -> parent)
+    estimates: dict[tuple[int, int], PairEstimate]
+
+    @property
+    def unregistered(self) -> list[int]:
+        return [i for i, p in enumerate(self.poses) if p is None]
+
+
+def reconstruct(
+    images: list[np.ndarray],
+    estimator: Estimator,
+    names: list[str] | None = None,
+    camera_height_m: float | None = None,
+    full_images: list[np.ndarray] | None = None,
+    progress=None,
+) -> Reconstruction:
+    """Register every view to the first and fuse.
+
+    Every pair of views is registered; the poses are chained along the most confident registrations
+    (a maximum spanning tree grown from view 0, Prim's algorithm), so a view that does not see view 0
+    well can still join through another. Each view's layout is the median of its boundaries over all
+    the pairs it is in.
+
+    Args:
+        images: V >= 2 panoramas at the network's input size.
+        estimator: the registration method.
+        progress: optional callable(advance) called once per pair.
+    """
+    v = len(images)
+    if v < 2:
+        raise InputError("reconstruction needs at least two panoramas")
+    estimates: dict[tuple[int, int], PairEstimate] = {}
+    for i in range(v):
+        for j in range(i + 1, v):
+            fa = full_images[i] if full_images is not None else None
+            fb = full_images[j] if full_images is not None else None
+            estimates[(i, j)] = estimator.estimate(images[i], images[j], fa, fb)
+            if progress is not None:
+                progress(1)
+
+    # Per-view layouts: median boundaries over the pairs.
+    layouts = []
+    for k in range(v):
+        ceil, floor = [], []
+        for (i, j), est in estimates.items():
+            if k in (i, j):
+                side = 0 if k == i else 1
+                ceil.append(est.prediction.ceiling_v[side])
+                floor.append(est.prediction.floor_v[side])
+        u = next(iter(estimates.values())).prediction.u
+        layouts.append(
+            layout_from_boundaries(np.median(ceil, axis=0), np.median(floor, axis=0), u, estimator.layout_config)
+        )
+
+    # Maximum-confidence spanning tree from view 0.
+    poses: list[Pose | None] = [Pose.identity()] + [None] * (v - 1)
+    edges = []
+    while True:
+        best = None
+        for (i, j), est in estimates.items():
+            reg = est.registration
+            if not reg.ok or (poses[i] is None) == (poses[j] is None):
+                continue
+            if best is None or reg.confidence > best[2].confidence:
+                best = (i, j, reg)
+        if best is None:
+            break
+        i, j, reg = best
+        if poses[i] is not None:  # j joins: view0_from_j = view0_from_i o i_from_j
+            poses[j] = poses[i].compose(reg.a_from_b)
+            edges.append((i, j, reg))
+        else:  # i joins: view0_from_i = view0_from_j o j_from_i
+            poses[i] = poses[j].compose(reg.a_from_b.inverse())
+            edges.append((j, i, reg))
+    plan = None
+    if all(p is not None for p in poses):
+        plan = fuse(layouts, poses, names, camera_height_m)
+    return Reconstruction(plan, layouts, poses, edges, estimates)

@@ -1,0 +1,116 @@
+"""Metrics on hand-made inputs with known values (DESIGN section 4)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gprcli.geometry.pose import Pose
+from gprcli.metrics import (
+    AGGREGATE_KEYS,
+    PairResult,
+    aggregate,
+    delta1,
+    iou2d,
+    iou3d,
+    mAA,
+    rotation_error_deg,
+    translation_error,
+    translation_error_deg,
+)
+
+
+def _square(x0: float, z0: float, side: float) -> np.ndarray:
+    return np.array([[x0, z0], [x0 + side, z0], [x0 + side, z0 + side], [x0, z0 + side]])
+
+
+def test_rotation_error_wraps():
+    assert rotation_error_deg(Pose(179.0, (1, 0)), Pose(-179.0, (1, 0))) == pytest.approx(2.0)
+    assert rotation_error_deg(Pose(10.0, (1, 0)), Pose(-170.0, (1, 0))) == pytest.approx(180.0)
+    assert rotation_error_deg(Pose(-5.0, (1, 0)), Pose(5.0, (1, 0))) == pytest.approx(10.0)
+
+
+def test_translation_direction_error_has_no_sign_folding():
+    gt = Pose(0.0, (1.0, 0.0))
+    assert translation_error_deg(Pose(0.0, (0.0, 2.0)), gt) == pytest.approx(90.0)
+    assert translation_error_deg(Pose(0.0, (-3.0, 0.0)), gt) == pytest.approx(180.0)
+    assert translation_error_deg(Pose(0.0, (5.0, 0.0)), gt) == pytest.approx(0.0)
+    small = math.radians(1e-4)
+    assert translation_error_deg(Pose(0.0, (math.cos(small), math.sin(small))), gt) == pytest.approx(1e-4)
+    assert math.isnan(translation_error_deg(Pose(0.0, (0.0, 0.0)), gt))
+
+
+def test_translation_error_in_camera_heights():
+    assert translation_error(Pose(0.0, (1.0, 1.0)), Pose(30.0, (4.0, 5.0))) == pytest.approx(5.0)
+
+
+def test_maa_known_value():
+    """Thresholds 1..5: errors below each = 1, 2, 3, 3, 3 of 7 (None, NaN, inf are failures)."""
+    errors = [0.5, 1.5, 2.5, 7.0, None, math.nan, math.inf]
+    assert mAA(errors, 5) == pytest.approx(12 / 35)
+    assert mAA([0.0, 0.0], 10) == 1.0
+    assert mAA([1.0], 1) == 0.0  # strictly below the threshold
+    assert math.isnan(mAA([], 5))
+    with pytest.raises(ValueError):
+        mAA([1.0], 0)
+
+
+def test_iou2d_of_two_known_squares():
+    a, b = _square(0, 0, 2), _square(1, 0, 2)
+    assert iou2d(a, b) == pytest.approx(2 / 6)
+    assert iou2d(a, a) == pytest.approx(1.0)
+    assert iou2d(a, _square(5, 5, 1)) == 0.0
+
+
+def test_iou3d_known_value():
+    """Overlap 2 x min(2, 3) = 4; union 4 * 2 + 4 * 3 - 4 = 16."""
+    a, b = _square(0, 0, 2), _square(1, 0, 2)
+    assert iou3d(a, 2.0, b, 3.0) == pytest.approx(0.25)
+    assert iou3d(a, 2.0, a, 2.0) == pytest.approx(1.0)
+    assert iou3d(a, 2.0, a, 4.0) == pytest.approx(0.5)
+
+
+def test_delta1_known_value():
+    gt = np.array([[1.0, 2.0, 4.0, 1.0], [1.0, 1.0, 1.0, np.inf]])
+    pred = np.array([[1.2, 2.6, 3.3, np.nan], [0.79, 0.81, 1.0, 5.0]])
+    # ratios: 1.2 ok, 1.3 no, 1.21 ok, nan no | 1.266 no, 1.235 ok, 1.0 ok | inf GT ignored -> 4 / 7
+    assert delta1(pred, gt) == pytest.approx(4 / 7)
+    assert delta1(gt, gt) == 1.0
+    with pytest.raises(ValueError):
+        delta1(pred, gt[:1])
+
+
+def test_aggregate_counts_failures():
+    records = [
+        PairResult("p0", rot_err_deg=0.5, trans_err_deg=2.5, trans_err=0.1, trans_err_m=0.16,
+                   iou2d_visible=0.8, iou3d_visible=0.7, delta1=0.9, iou2d_complete=0.6,
+                   iou3d_complete=0.5, seconds=1.0),
+        PairResult("p1", rot_err_deg=3.5, trans_err_deg=12.0, trans_err=0.3, trans_err_m=None,
+                   iou2d_visible=0.6, iou3d_visible=0.5, delta1=0.7, iou2d_complete=0.4,
+                   iou3d_complete=0.3, seconds=2.0),
+        PairResult("p2", failed=True, reason="too few inliers", seconds=3.0),
+    ]
+    out = aggregate(records)
+    assert tuple(out) == AGGREGATE_KEYS
+    # rotation: below t for t = 1..5: 1, 1, 1, 2, 2 of 3 -> 7 / 15; 1..10: 1 + 1 + 1 + 2 * 7 = 17 of 30.
+    assert out["R_mAA@5"] == pytest.approx(7 / 15)
+    assert out["R_mAA@10"] == pytest.approx(17 / 30)
+    # translation 2.5 and 12: below t = 1..5: 0, 0, 1, 1, 1 -> 3 / 15; 1..10: 8 / 30.
+    assert out["T_mAA@5"] == pytest.approx(3 / 15)
+    assert out["T_mAA@10"] == pytest.approx(8 / 30)
+    assert out["rot_err_median"] == pytest.approx(2.0)
+    assert out["trans_err_median"] == pytest.approx(7.25)
+    assert out["trans_err_median_m"] == pytest.approx(0.16)
+    assert out["iou2d_visible"] == pytest.approx(1.4 / 3)  # the failed pair counts as 0
+    assert out["delta1"] == pytest.approx(1.6 / 3)
+    assert out["iou3d_complete"] == pytest.approx(0.8 / 3)
+    assert (out["pairs"], out["failed"]) == (3, 1)
+    assert out["seconds_per_pair"] == pytest.approx(2.0)
+
+
+def test_aggregate_empty():
+    out = aggregate([])
+    assert out["pairs"] == 0 and out["failed"] == 0
+    assert math.isnan(out["R_mAA@5"]) and math.isnan(out["iou2d_visible"])

@@ -1,4 +1,4 @@
-"""Atomic file writes: a failed run leaves no partial file and never replaces a good file with a broken one."""
+"""Atomic file writes: a failed run leaves no partial file and never replaces a good file with a bad one."""
 
 from __future__ import annotations
 
@@ -22,6 +22,9 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     )
     os.close(fd)
     tmp = Path(tmp)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600 files; give the usual permissions
     try:
         yield tmp
         os.replace(tmp, path)

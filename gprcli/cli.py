@@ -2,15 +2,34 @@
 
 from __future__ import annotations
 
+import collections
+import contextlib
+import json
 import logging
+import os
 import sys
+from pathlib import Path
 
 import typer
 from rich.console import Console
 from rich.logging import RichHandler
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+from rich.table import Table
 
 from gprcli import __version__
+from gprcli.atomic import write_text
 from gprcli.errors import GprError, InputError
+from gprcli.layout import LayoutConfig
+from gprcli.metrics import AGGREGATE_KEYS
+
+DEFAULT_LAYOUT = "raw"
 
 app = typer.Typer(
     name="gpr",
@@ -30,7 +49,9 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def main(
-    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Show the version."),
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Show the version."
+    ),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Log debug messages."),
 ) -> None:
     """gprcli: `gpr reconstruct a.jpg b.jpg -o room.obj`."""
@@ -46,6 +67,94 @@ def fail(error: GprError) -> None:
     """Print one clear line for a domain error and exit: 2 for bad input, 1 otherwise."""
     console.print(f"[bold red]error:[/] {error}", highlight=False)
     raise typer.Exit(2 if isinstance(error, InputError) else 1)
+
+
+@contextlib.contextmanager
+def progress_bar(description: str, total: int | None):
+    """One Rich progress bar; yields a callable(advance) for library code."""
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        transient=False,
+        disable=not console.is_terminal and bool(os.environ.get("GPR_NO_PROGRESS")),
+    ) as bar:
+        task = bar.add_task(description, total=total)
+        yield lambda n=1: bar.advance(task, n)
+
+
+def _layout_config(layout: str) -> LayoutConfig:
+    if layout not in ("raw", "manhattan"):
+        raise InputError(f"--layout must be raw or manhattan, got {layout!r}")
+    return LayoutConfig(manhattan=layout == "manhattan")
+
+
+@app.command("eval")
+def eval_command(
+    zind: Path = typer.Option(..., "--zind", help="ZInD root: one tour folder or a folder of tours."),
+    method: str = typer.Option(
+        "gprnet", help="gprnet, sift or oracle (ground-truth targets through the same chain)."
+    ),
+    split: str | None = typer.Option(None, help="train, val or test (needs zind_partition.json)."),
+    limit: int | None = typer.Option(None, min=1, help="Evaluate at most this many pairs."),
+    weights: Path | None = typer.Option(None, help="Checkpoint (default: the shipped weights)."),
+    columns: int = typer.Option(256, min=8, help="Columns of the oracle's targets."),
+    layout: str = typer.Option(DEFAULT_LAYOUT, help="Per-view polygon: raw or manhattan."),
+    require_images: bool = typer.Option(
+        True,
+        help="Skip panoramas without an image (the protocol). --no-require-images lets oracle use every pair.",
+    ),
+    report: Path | None = typer.Option(None, help="Write the aggregate figures as JSON here."),
+    csv_path: Path | None = typer.Option(None, "--csv", help="Write per-pair results as CSV here."),
+) -> None:
+    """Score a registration method on ZInD pairs (R/T-mAA, errors, 2D/3D IoU, delta_1)."""
+    from gprcli.data.zind import find_pairs, load_root
+    from gprcli.evaluate import evaluate, json_safe, write_csv
+    from gprcli.metrics import aggregate
+
+    try:
+        if method != "oracle" and not require_images:
+            raise InputError("--no-require-images only makes sense with --method oracle")
+        panos = load_root(zind, split=split, require_images=require_images)
+        pairs = find_pairs(panos)
+        found = len(pairs)
+        if limit is not None:
+            pairs = pairs[:limit]
+        if not pairs:
+            raise InputError(f"{zind}: no pairs to evaluate ({len(panos)} usable panoramas)")
+        console.print(f"{found} pairs found in {len(panos)} panoramas; evaluating {len(pairs)} with {method}")
+        with progress_bar(f"eval {method}", len(pairs)) as advance:
+            results = evaluate(pairs, method, weights, columns, _layout_config(layout), progress=advance)
+        summary = aggregate(results)
+        summary.update(method=method, root=str(zind), split=split, pairs_found=found, layout=layout)
+        skipped = found - len(pairs)
+        _print_summary(summary, results, skipped)
+        if report is not None:
+            write_text(report, json.dumps(json_safe(summary), indent=2) + "\n")
+            console.print(f"report written to {report}")
+        if csv_path is not None:
+            write_csv(results, csv_path)
+            console.print(f"per-pair results written to {csv_path}")
+    except GprError as err:
+        fail(err)
+
+
+def _print_summary(summary: dict, results, skipped: int) -> None:
+    table = Table(title=f"gpr eval: {summary['method']}", show_header=True)
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    for key in AGGREGATE_KEYS:
+        value = summary[key]
+        table.add_row(key, f"{value:.4f}" if isinstance(value, float) else str(value))
+    if skipped:
+        table.add_row("not evaluated (--limit)", str(skipped))
+    Console().print(table)
+    reasons = collections.Counter(r.reason for r in results if r.failed)
+    for reason, count in reasons.most_common(5):
+        console.print(f"  failed x{count}: {reason}", highlight=False)
 
 
 def run() -> None:  # pragma: no cover - console entry point alias

@@ -42,10 +42,13 @@ class PairEstimate:
     registration: Registration
 
 
-def layouts_from_prediction(prediction: Prediction, config: LayoutConfig = LayoutConfig()) -> tuple[Layout, Layout]:
+def layouts_from_prediction(
+    prediction: Prediction, config: LayoutConfig = LayoutConfig()
+) -> tuple[Layout, Layout]:
     """Both views' layouts from a pair's per-column boundaries."""
     return tuple(
-        layout_from_boundaries(prediction.ceiling_v[k], prediction.floor_v[k], prediction.u, config) for k in (0, 1)
+        layout_from_boundaries(prediction.ceiling_v[k], prediction.floor_v[k], prediction.u, config)
+        for k in (0, 1)
     )
 
 
@@ -68,6 +71,7 @@ class Estimator:
         method: "gprnet" or "sift".
         weights: checkpoint file; default the weights shipped in the package.
         layout_config, ransac_config: post-processing settings.
+        model: an already built network to use instead of loading ``weights``.
     """
 
     def __init__(
@@ -76,6 +80,7 @@ class Estimator:
         weights: str | os.PathLike | None = None,
         layout_config: LayoutConfig = LayoutConfig(),
         ransac_config: RansacConfig = RansacConfig(),
+        model=None,
     ):
         if method not in METHODS:
             raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
@@ -83,6 +88,8 @@ class Estimator:
         self.weights = Path(weights) if weights is not None else DEFAULT_WEIGHTS
         self.layout_config = layout_config
         self.ransac_config = ransac_config
+        if model is not None:
+            self.__dict__["model"] = model  # an in-memory network (e.g. during training)
 
     @cached_property
     def model(self):
@@ -91,8 +98,11 @@ class Estimator:
         if not self.weights.exists():
             raise InputError(
                 f"{self.weights}: no such weights file"
-                + (" (the package ships none yet: train with `gpr train` and pass --weights)" if
-                   self.weights == DEFAULT_WEIGHTS else "")
+                + (
+                    " (the package ships none yet: train with `gpr train` and pass --weights)"
+                    if self.weights == DEFAULT_WEIGHTS
+                    else ""
+                )
             )
         model, config, _ = load_checkpoint(self.weights)
         return model
@@ -188,7 +198,9 @@ def reconstruct(
                 floor.append(est.prediction.floor_v[side])
         u = next(iter(estimates.values())).prediction.u
         layouts.append(
-            layout_from_boundaries(np.median(ceil, axis=0), np.median(floor, axis=0), u, estimator.layout_config)
+            layout_from_boundaries(
+                np.median(ceil, axis=0), np.median(floor, axis=0), u, estimator.layout_config
+            )
         )
 
     # Maximum-confidence spanning tree from view 0.

@@ -157,6 +157,69 @@ def _print_summary(summary: dict, results, skipped: int) -> None:
         console.print(f"  failed x{count}: {reason}", highlight=False)
 
 
+@app.command("train")
+def train_command(
+    data: list[Path] = typer.Option(..., "--data", help="Training root (ZInD layout); repeat for several."),
+    out: Path = typer.Option(..., "--out", help="Run folder for checkpoints and logs."),
+    val_data: list[Path] = typer.Option(
+        [], "--val-data", help="Held-out root(s); default: 10% of the tours."
+    ),
+    steps: int = typer.Option(2000, min=1, help="Optimiser steps."),
+    batch_size: int = typer.Option(4, min=1, help="Pairs per step (per process)."),
+    lr: float = typer.Option(1e-4, help="Learning rate of the transformer and heads."),
+    backbone_lr: float = typer.Option(1e-5, help="Learning rate of the backbone."),
+    val_every: int = typer.Option(500, min=1, help="Steps between validations."),
+    val_pairs: int = typer.Option(64, min=1, help="Held-out pairs per validation."),
+    model: str | None = typer.Option(
+        None, help='Model config overrides as JSON, e.g. \'{"backbone": "resnet50"}\'.'
+    ),
+    workers: int = typer.Option(1, min=0, help="Data-loading processes."),
+    threads: int = typer.Option(0, min=0, help="Torch threads (0: default)."),
+    seed: int = typer.Option(0, help="Random seed."),
+    no_augment: bool = typer.Option(False, "--no-augment", help="Turn augmentation off."),
+    no_cycle: bool = typer.Option(False, "--no-cycle", help="Turn the cycle-consistency losses off."),
+    resume: bool = typer.Option(False, "--resume", help="Continue the run in --out."),
+) -> None:
+    """Train GPR-Net (also under `torchrun --nproc_per_node K -m gprcli.train ...`)."""
+    from gprcli.train import TrainConfig, train
+
+    try:
+        overrides = json.loads(model) if model else {}
+        if not isinstance(overrides, dict):
+            raise InputError("--model must be a JSON object")
+    except json.JSONDecodeError as err:
+        fail(InputError(f"--model is not valid JSON: {err}"))
+    config = TrainConfig(
+        data=tuple(str(d) for d in data),
+        out=str(out),
+        val_data=tuple(str(d) for d in val_data),
+        model=overrides,
+        steps=steps,
+        batch_size=batch_size,
+        lr=lr,
+        backbone_lr=backbone_lr,
+        val_every=val_every,
+        val_pairs=val_pairs,
+        augment=not no_augment,
+        cycle=not no_cycle,
+        workers=workers,
+        threads=threads,
+        seed=seed,
+    )
+    try:
+        with progress_bar("train", steps) as advance:
+            last = {"step": 0}
+
+            def on_step(step: int, terms: dict) -> None:
+                advance(step - last["step"])
+                last["step"] = step
+
+            best = train(config, on_step, resume=resume)
+        console.print(f"best checkpoint: {best}")
+    except GprError as err:
+        fail(err)
+
+
 def run() -> None:  # pragma: no cover - console entry point alias
     app()
 

@@ -1,0 +1,399 @@
+"""Classical registration of two panoramas: SIFT matches -> upright relative pose (``--method sift``).
+
+Pipeline:
+
+1. Features. SIFT is not run on the raw equirectangular image, whose stretching away from the horizon
+   changes a patch's shape from one view to the other. Each panorama is resampled into perspective crops
+   (by default eight 90-degree views around the horizon, 45 degrees apart, plus four looking 55 degrees
+   down and four up, so the floor and ceiling near the walls are covered), at the panorama's own angular
+   resolution. Crops overlap; a keypoint is kept only in the crop whose centre is nearest to its ray
+   (otherwise one point would appear twice and fail the ratio test). Keypoints become unit bearings in
+   the panorama's camera frame (``gprcli.geometry.equirect``).
+2. Matching: RootSIFT descriptors, Lowe's ratio test (0.8) from A to B and a mutual-nearest check.
+3. Pose: :func:`gprcli.geometry.upright.ransac_upright` gives the yaw and the direction of B's centre
+   (same camera height: 2 DoF), with cheirality.
+4. Translation length. Bearings cannot give it. With the views' layouts (per-column horizon depth of the
+   room, camera-height units) it comes from the inliers: triangulated with a unit baseline, a match at
+   horizontal distance r (from A or from B) cannot lie beyond the wall at its column (depth d), so
+   ``scale <= d / r``, with equality for points on the walls; a match below the horizon cannot lie below
+   the floor (Y = -1), so ``scale <= 1 / (lam |f_y|)``, with equality for points on the floor. Wall and
+   floor texture is most of what matches indoors, so the scale is the mode of these bounds (a kernel
+   density peak in log scale), refined as the median of the bounds near the peak. Furniture, doors and
+   windows give scattered bounds away from the peak. ``extra["translation_scale_known"]`` says whether
+   it was found; otherwise the translation has unit length.
+
+Everything here is numpy + OpenCV (no scipy).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+from gprcli.errors import GeometryError
+from gprcli.geometry.equirect import (
+    lonlat_to_ray,
+    ray_to_uv,
+    u_to_column,
+    v_to_row,
+)
+from gprcli.geometry.pose import Pose
+from gprcli.geometry.upright import ransac_upright, triangulate
+from gprcli.registration import Registration, confidence_score, sample_cyclic
+
+log = logging.getLogger(__name__)
+
+METHOD = "sift"
+# Columns wrapped onto each side of a panorama before resampling crops.
+CROP_PAD = 2
+
+
+@dataclass(frozen=True)
+class SiftConfig:
+    """Settings of the SIFT registration.
+
+    Attributes:
+        crops: (pitch in degrees, number of crops evenly spaced in yaw) per ring of perspective crops.
+        fov_deg: field of view of each (square) crop.
+        lowest_lat_deg: keypoints below this latitude (the tripod, the operator's feet) are dropped.
+        max_width: panoramas wider than this are downsampled first (pixels).
+        max_features: SIFT keypoints kept per crop (strongest first; 0 = all).
+        ratio: Lowe's ratio test threshold.
+        mutual: keep only mutual nearest neighbours.
+        threshold_px: RANSAC inlier threshold on the angular epipolar error, in panorama pixels
+            (one pixel = 360 / width degrees at the processed width).
+        hypotheses: RANSAC samples.
+        min_matches: fewer tentative matches fail the registration.
+        min_inliers: fewer inliers fail the registration.
+        min_parallax_deg: matches whose rays meet at a smaller angle do not vote for the scale.
+        scale_bandwidth: kernel width of the scale vote, in log scale (0.03 = 3 %).
+        min_scale_support: fewer votes near the peak leave the scale unknown.
+    """
+
+    crops: tuple[tuple[float, int], ...] = ((0.0, 8), (-55.0, 4), (55.0, 4))
+    fov_deg: float = 90.0
+    lowest_lat_deg: float = -70.0
+    max_width: int = 2048
+    max_features: int = 2000
+    ratio: float = 0.8
+    mutual: bool = True
+    threshold_px: float = 2.0
+    hypotheses: int = 512
+    min_matches: int = 12
+    min_inliers: int = 12
+    min_parallax_deg: float = 2.0
+    scale_bandwidth: float = 0.03
+    min_scale_support: int = 5
+
+
+# --------------------------------------------------------------------------------------------------
+# Perspective crops
+# --------------------------------------------------------------------------------------------------
+def crop_basis(yaw: float, pitch: float) -> np.ndarray:
+    """Axes of a perspective crop in the panorama's camera frame: rows (right, up, forward), (3, 3).
+
+    ``forward`` is the ray at (lon, lat) = (yaw, pitch); ``right`` points towards increasing longitude
+    (so the crop shows the scene unmirrored, as the panorama does) and ``up`` towards increasing latitude.
+    """
+    forward = lonlat_to_ray(np.float64(yaw), np.float64(pitch))
+    right = np.array([math.cos(yaw), 0.0, -math.sin(yaw)])
+    up = np.array([-math.sin(pitch) * math.sin(yaw), math.cos(pitch), -math.sin(pitch) * math.cos(yaw)])
+    return np.stack([right, up, forward])
+
+
+def crop_pixels_to_rays(
+    x: np.ndarray, y: np.ndarray, size: int, focal: float, basis: np.ndarray
+) -> np.ndarray:
+    """Crop pixel coordinates (pixel centres at integers, x right, y down) -> unit rays (..., 3) in the
+    panorama frame."""
+    c = (size - 1) / 2.0
+    dx = (np.asarray(x, np.float64) - c)[..., None]
+    dy = (np.asarray(y, np.float64) - c)[..., None]
+    d = dx * basis[0] - dy * basis[1] + focal * basis[2]
+    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def crop_geometry(width: int, config: SiftConfig) -> tuple[int, float, list[np.ndarray]]:
+    """Size (pixels), focal length (pixels) and bases of the crops for a panorama of ``width`` columns.
+
+    The focal length matches the panorama's angular resolution at the crop centre: f = width / 2 pi.
+    """
+    focal = width / (2.0 * math.pi)
+    size = int(round(2.0 * focal * math.tan(math.radians(config.fov_deg) / 2.0)))
+    bases = []
+    for pitch, count in config.crops:
+        for k in range(int(count)):
+            bases.append(crop_basis(2.0 * math.pi * k / count - math.pi, math.radians(pitch)))
+    return size, focal, bases
+
+
+def crop_maps(
+    width: int, height: int, size: int, focal: float, basis: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """cv2.remap maps (size, size) float32 of one crop into a panorama padded by ``CROP_PAD`` columns on
+    each side (so bilinear sampling wraps around the seam)."""
+    ys, xs = np.mgrid[0:size, 0:size]
+    u, v = ray_to_uv(crop_pixels_to_rays(xs, ys, size, focal, basis))
+    return (u_to_column(u, width) + CROP_PAD).astype(np.float32), v_to_row(v, height).astype(np.float32)
+
+
+@lru_cache(maxsize=2)
+def _cached_crops(width: int, height: int, crops: tuple, fov_deg: float):
+    size, focal, bases = crop_geometry(width, SiftConfig(crops=crops, fov_deg=fov_deg))
+    return size, focal, [(b, *crop_maps(width, height, size, focal, b)) for b in bases]
+
+
+def pad_columns(gray: np.ndarray) -> np.ndarray:
+    """Panorama (H, W) with ``CROP_PAD`` columns wrapped around onto each side."""
+    return np.concatenate([gray[:, -CROP_PAD:], gray, gray[:, :CROP_PAD]], axis=1)
+
+
+def render_crop(gray: np.ndarray, size: int, focal: float, basis: np.ndarray) -> np.ndarray:
+    """Resample a panorama (H, W) into one perspective crop (size, size), bilinear, wrapping at the seam."""
+    h, w = gray.shape
+    map_x, map_y = crop_maps(w, h, size, focal, basis)
+    return cv2.remap(pad_columns(gray), map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+
+@dataclass(frozen=True)
+class Features:
+    """Keypoints of one panorama: unit bearings (N, 3) in its camera frame and RootSIFT (N, 128)."""
+
+    bearings: np.ndarray
+    descriptors: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.bearings)
+
+
+def _to_gray_u8(image: np.ndarray, max_width: int) -> np.ndarray:
+    image = np.asarray(image, dtype=np.float32)
+    if image.ndim != 3 or image.shape[2] != 3 or image.shape[1] != 2 * image.shape[0]:
+        raise GeometryError(f"expected an equirectangular RGB image (H, 2H, 3), got shape {image.shape}")
+    if image.shape[1] > max_width:
+        image = cv2.resize(image, (max_width, max_width // 2), interpolation=cv2.INTER_AREA)
+    gray = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY)
+    return np.clip(gray * 255.0 + 0.5, 0, 255).astype(np.uint8)
+
+
+def extract_features(image: np.ndarray, config: SiftConfig = SiftConfig()) -> tuple[Features, int]:
+    """SIFT keypoints of a panorama from its perspective crops.
+
+    Args:
+        image: float32 RGB (H, 2H, 3) in [0, 1].
+    Returns:
+        The features and the processed panorama width (pixels), which sets the pixel size.
+    Raises:
+        GeometryError: the image is not a (H, 2H, 3) panorama.
+    """
+    gray = _to_gray_u8(image, config.max_width)
+    height, width = gray.shape
+    size, focal, crops = _cached_crops(width, height, tuple(config.crops), config.fov_deg)
+    forwards = np.stack([c[0][2] for c in crops])
+    padded = pad_columns(gray)
+    sift = cv2.SIFT_create(nfeatures=config.max_features)
+    bearings, descriptors = [], []
+    lowest = math.sin(math.radians(config.lowest_lat_deg))
+    for k, (basis, map_x, map_y) in enumerate(crops):
+        crop = cv2.remap(padded, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        keypoints, desc = sift.detectAndCompute(crop, None)
+        if desc is None or len(keypoints) == 0:
+            continue
+        pts = np.array([kp.pt for kp in keypoints], dtype=np.float64)
+        rays = crop_pixels_to_rays(pts[:, 0], pts[:, 1], size, focal, basis)
+        # The crop whose centre is nearest keeps the keypoint; the tripod below the camera is dropped.
+        own = ((rays @ forwards.T).argmax(1) == k) & (rays[:, 1] > lowest)
+        bearings.append(rays[own])
+        descriptors.append(desc[own])
+    if not bearings:
+        return Features(np.zeros((0, 3)), np.zeros((0, 128), np.float32)), width
+    desc = np.concatenate(descriptors).astype(np.float32)
+    desc = np.sqrt(desc / np.maximum(desc.sum(1, keepdims=True), 1e-12))  # RootSIFT
+    return Features(np.concatenate(bearings), desc), width
+
+
+def match_descriptors(
+    desc_a: np.ndarray, desc_b: np.ndarray, ratio: float = 0.8, mutual: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest-neighbour matches A -> B passing Lowe's ratio test (and, if ``mutual``, B -> A agrees).
+
+    Returns:
+        Index arrays (M,) into A's and B's descriptors.
+    """
+    if len(desc_a) < 2 or len(desc_b) < 2:
+        return np.zeros(0, int), np.zeros(0, int)
+    matcher = cv2.BFMatcher(cv2.NORM_L2)
+    knn = matcher.knnMatch(desc_a, desc_b, k=2)
+    ia, ib, d1, d2 = (np.array([[m[0].queryIdx, m[0].trainIdx, m[0].distance, m[1].distance] for m in knn
+                                if len(m) == 2]).T if knn else np.zeros((4, 0)))
+    keep = d1 < ratio * d2
+    ia, ib = ia[keep].astype(int), ib[keep].astype(int)
+    if mutual and len(ia):
+        back = matcher.match(desc_b, desc_a)
+        best_a = np.full(len(desc_b), -1)
+        best_a[[m.queryIdx for m in back]] = [m.trainIdx for m in back]
+        keep = best_a[ib] == ia
+        ia, ib = ia[keep], ib[keep]
+    return ia, ib
+
+
+# --------------------------------------------------------------------------------------------------
+# Translation scale from the layouts
+# --------------------------------------------------------------------------------------------------
+def scale_bounds(
+    theta: float,
+    phi: float,
+    fa: np.ndarray,
+    fb: np.ndarray,
+    depth_a: np.ndarray,
+    depth_b: np.ndarray,
+    u_grid: np.ndarray,
+    min_parallax_deg: float = 2.0,
+) -> np.ndarray:
+    """Upper bounds on the baseline length (camera heights) from inlier matches and the two layouts.
+
+    A match triangulated with a unit baseline at horizontal distance r from a camera lies inside the room,
+    so ``scale <= d / r`` with d that view's horizon depth at the match's column; below the horizon, at
+    height lam f_y, it lies above the floor, so ``scale <= 1 / (lam |f_y|)``. Points on the walls or the
+    floor reach the bound.
+
+    Args:
+        theta, phi: the pose (radians); fa, fb: (M, 3) unit bearings of the inliers.
+        depth_a, depth_b: (N,) horizon depths of the two views at columns ``u_grid`` (N,).
+    Returns:
+        (K,) finite positive bounds (up to four per match).
+    """
+    lam_a, lam_b, det = triangulate(np.float64(theta), np.float64(phi), fa, fb)
+    ok = (lam_a > 0) & (lam_b > 0) & (det > math.sin(math.radians(min_parallax_deg)) ** 2)
+    out = []
+    for f, lam, depth in ((fa[ok], lam_a[ok], depth_a), (fb[ok], lam_b[ok], depth_b)):
+        u, _ = ray_to_uv(f)
+        wall = sample_cyclic(np.asarray(depth, np.float64), np.asarray(u_grid, np.float64), u)
+        out.append(wall / (lam * np.hypot(f[:, 0], f[:, 2])))
+        below = f[:, 1] < -math.sin(math.radians(10.0))
+        out.append(1.0 / (lam[below] * -f[below, 1]))
+    bounds = np.concatenate(out) if out else np.zeros(0)
+    return bounds[np.isfinite(bounds) & (bounds > 0)]
+
+
+def robust_scale(
+    bounds: np.ndarray, bandwidth: float = 0.03, min_support: int = 5
+) -> tuple[float | None, int]:
+    """Peak of a Gaussian kernel density of log(bounds), refined as the median of the bounds within one
+    bandwidth of it. Returns (scale or None when fewer than ``min_support`` bounds are near the peak,
+    the number of supporting bounds)."""
+    if len(bounds) < min_support:
+        return None, len(bounds)
+    logs = np.log(bounds)
+    grid = np.arange(logs.min(), logs.max() + bandwidth / 4, bandwidth / 4)
+    density = np.exp(-0.5 * ((grid[:, None] - logs[None]) / bandwidth) ** 2).sum(1)
+    peak = grid[int(np.argmax(density))]
+    near = np.abs(logs - peak) < bandwidth
+    support = int(near.sum())
+    if support < min_support:
+        return None, support
+    return float(np.exp(np.median(logs[near]))), support
+
+
+# --------------------------------------------------------------------------------------------------
+# Registration
+# --------------------------------------------------------------------------------------------------
+def register_sift(
+    image_a: np.ndarray,
+    image_b: np.ndarray,
+    *,
+    depth_a: np.ndarray | None = None,
+    depth_b: np.ndarray | None = None,
+    u_grid: np.ndarray | None = None,
+    seed: int = 0,
+    config: SiftConfig = SiftConfig(),
+) -> Registration:
+    """Register panorama B to panorama A with SIFT matches and an upright two-view solver.
+
+    Args:
+        image_a, image_b: float32 RGB (H, 2H, 3) in [0, 1] (``gprcli.image.read_panorama``).
+        depth_a, depth_b: optional per-column horizon depths (N,) of each view's layout (camera heights)
+            at columns ``u_grid`` (N,); with all three the translation gets its length.
+        seed: RANSAC seed (deterministic).
+    Returns:
+        A :class:`Registration` with method "sift": ``a_from_b`` (translation of unit length unless
+        ``extra["translation_scale_known"]``), inliers / tentative matches, and in ``extra`` the keypoint
+        counts, the scale support and the median inlier error (degrees). Failures (too few features,
+        matches or inliers, a bad image, depth arrays missing one of the three or of different lengths)
+        are returned as ``Registration.failed``, never raised.
+    """
+    given = [x is not None for x in (depth_a, depth_b, u_grid)]
+    if any(given) and not all(given):
+        return Registration.failed("depth_a, depth_b and u_grid must be given together (or none of them)",
+                                   METHOD)
+    if all(given):
+        depth_a, depth_b, u_grid = (np.asarray(x, np.float64).reshape(-1) for x in (depth_a, depth_b, u_grid))
+        if not len(depth_a) == len(depth_b) == len(u_grid) > 0:
+            return Registration.failed(
+                f"depth_a, depth_b and u_grid must have one length, got {len(depth_a)}, {len(depth_b)} "
+                f"and {len(u_grid)}", METHOD,
+            )
+    try:
+        feats_a, width_a = extract_features(image_a, config)
+        feats_b, width_b = extract_features(image_b, config)
+    except GeometryError as err:
+        return Registration.failed(str(err), METHOD)
+    extra = {"features_a": len(feats_a), "features_b": len(feats_b)}
+    if min(len(feats_a), len(feats_b)) < config.min_matches:
+        return Registration.failed(
+            f"too few SIFT features ({len(feats_a)} in A, {len(feats_b)} in B; {config.min_matches} needed)",
+            METHOD, **extra,
+        )
+    ia, ib = match_descriptors(feats_a.descriptors, feats_b.descriptors, config.ratio, config.mutual)
+    m = len(ia)
+    if m < config.min_matches:
+        return Registration.failed(
+            f"only {m} SIFT matches pass the ratio test ({config.min_matches} needed)", METHOD, m, **extra
+        )
+    fa, fb = feats_a.bearings[ia], feats_b.bearings[ib]
+    threshold = config.threshold_px * 2.0 * math.pi / min(width_a, width_b)
+    fit = ransac_upright(fa, fb, threshold, hypotheses=config.hypotheses, seed=seed)
+    n_in = fit.n_inliers
+    if n_in < config.min_inliers:
+        return Registration.failed(
+            f"only {n_in} of {m} SIFT matches agree on one pose (at least {config.min_inliers} needed)",
+            METHOD, m, **extra,
+        )
+    scale, support = None, 0
+    if all(given):
+        bounds = scale_bounds(fit.theta, fit.phi, fa[fit.inliers], fb[fit.inliers], depth_a, depth_b,
+                              u_grid, config.min_parallax_deg)
+        scale, support = robust_scale(bounds, config.scale_bandwidth, config.min_scale_support)
+    length = 1.0 if scale is None else scale
+    translation = (length * math.sin(fit.phi), length * math.cos(fit.phi))
+    extra.update(
+        translation_scale_known=scale is not None,
+        scale_support=support,
+        median_error_deg=float(np.degrees(np.median(fit.errors[fit.inliers]))),
+    )
+    pose = Pose(math.degrees(fit.theta), translation)
+    log.debug("sift: %d/%d keypoints, %d matches, %d inliers, scale %s", len(feats_a), len(feats_b), m, n_in,
+              "unknown" if scale is None else f"{scale:.3f}")
+    conf = confidence_score(n_in, m, np.ones(n_in))
+    return Registration("ok", pose, "", n_in, m, conf, METHOD, extra)
+
+
+__all__ = [
+    "SiftConfig",
+    "Features",
+    "crop_basis",
+    "crop_pixels_to_rays",
+    "crop_geometry",
+    "crop_maps",
+    "render_crop",
+    "extract_features",
+    "match_descriptors",
+    "scale_bounds",
+    "robust_scale",
+    "register_sift",
+]

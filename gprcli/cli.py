@@ -22,6 +22,7 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 from rich.table import Table
+from shapely.geometry import Polygon
 
 from gprcli import __version__
 from gprcli.atomic import write_text
@@ -65,7 +66,7 @@ def main(
 
 def fail(error: GprError) -> None:
     """Print one clear line for a domain error and exit: 2 for bad input, 1 otherwise."""
-    console.print(f"[bold red]error:[/] {error}", highlight=False)
+    console.print(f"[bold red]error:[/] {error}", highlight=False, soft_wrap=True)
     raise typer.Exit(2 if isinstance(error, InputError) else 1)
 
 
@@ -218,6 +219,210 @@ def train_command(
         console.print(f"best checkpoint: {best}")
     except GprError as err:
         fail(err)
+
+
+def _parse_size(size: str) -> tuple[int, int]:
+    try:
+        w, h = (int(x) for x in size.lower().split("x"))
+    except ValueError:
+        raise InputError(f"--size must look like 1024x512, got {size!r}") from None
+    return w, h
+
+
+@app.command("synth")
+def synth_command(
+    out: Path = typer.Argument(..., help="Output folder; one ZInD-format tour folder per tour."),
+    tours: int = typer.Option(10, "--tours", min=1, help="Number of tours (one room each)."),
+    seed: int = typer.Option(0, "--seed", help="Data set seed: the same seed gives the same bytes."),
+    size: str = typer.Option("1024x512", "--size", help="Panorama size WxH (W = 2 H)."),
+    workers: int = typer.Option(1, "--workers", min=1, help="Processes (the output does not depend on it)."),
+) -> None:
+    """Render synthetic rooms as ZInD-format tours (zind_data.json + panos/*.jpg)."""
+    from gprcli.data.synth import synthesize
+
+    try:
+        with progress_bar("synth", tours) as advance:
+            folders = synthesize(out, tours, seed, _parse_size(size), workers, progress=advance)
+        console.print(f"{len(folders)} tours written to {out}")
+    except GprError as err:
+        fail(err)
+
+
+EXIT_INPUT = 2
+EXIT_FAILED = 3
+
+
+def _estimator(method: str, weights: Path | None, layout: str):
+    from gprcli.pipeline import Estimator
+
+    return Estimator(method, weights, _layout_config(layout))
+
+
+@app.command("register")
+def register_command(
+    a: Path = typer.Argument(..., help="Panorama A (the reference frame)."),
+    b: Path = typer.Argument(..., help="Panorama B."),
+    output: Path | None = typer.Option(None, "-o", "--output", help="Write the pose JSON here."),
+    method: str = typer.Option("gprnet", help="gprnet or sift."),
+    weights: Path | None = typer.Option(None, help="Checkpoint (default: the shipped weights)."),
+    camera_height: float = typer.Option(1.6, "--camera-height", min=0.01, help="Camera height in metres."),
+    layout: str = typer.Option(DEFAULT_LAYOUT, help="Per-view polygon: raw or manhattan."),
+) -> None:
+    """Relative pose of B in A's frame: rotation, translation, inliers and confidence."""
+    from gprcli.export.pose_json import pose_document, write_pose_json
+    from gprcli.pipeline import register_files
+
+    try:
+        estimate = register_files(a, b, _estimator(method, weights, layout))
+        reg = estimate.registration
+        doc = pose_document(reg, str(a), str(b), camera_height)
+        if output is not None:
+            write_pose_json(reg, output, str(a), str(b), camera_height)
+    except GprError as err:
+        fail(err)
+    if not reg.ok:
+        typer.echo(f"registration failed: {reg.reason}")
+        if output is not None:
+            typer.echo(f"pose written to {output} (status: failed)")
+        raise typer.Exit(EXIT_FAILED)
+    tx, tz = reg.a_from_b.translation
+    typer.echo(f"B in A's frame ({method}):")
+    typer.echo(f"  rotation     {reg.a_from_b.rotation_deg:8.2f} deg")
+    if doc["translation_scale_known"]:
+        mx, mz = doc["translation_m"]
+        typer.echo(
+            f"  translation  X {tx:+.3f}  Z {tz:+.3f} camera heights  =  X {mx:+.2f} m  Z {mz:+.2f} m "
+            f"(camera height {camera_height:g} m)"
+        )
+    else:
+        typer.echo(f"  translation  direction X {tx:+.3f}  Z {tz:+.3f} (length unknown)")
+    typer.echo(f"  inliers      {reg.inliers} of {reg.correspondences}")
+    typer.echo(f"  confidence   {reg.confidence:.2f}")
+    if output is not None:
+        typer.echo(f"pose written to {output}")
+
+
+def _side_file(option: str | None, enabled: bool) -> str | bool | None:
+    if not enabled:
+        return None
+    return option if option else True
+
+
+@app.command("reconstruct")
+def reconstruct_command(
+    images: list[Path] = typer.Argument(
+        ..., help="Two or more panoramas of one room; the first is the reference."
+    ),
+    output: Path = typer.Option(..., "-o", "--output", help="Mesh file: .obj, .glb or .ply."),
+    method: str = typer.Option("gprnet", help="gprnet or sift."),
+    weights: Path | None = typer.Option(None, help="Checkpoint (default: the shipped weights)."),
+    camera_height: float | None = typer.Option(
+        None,
+        "--camera-height",
+        min=0.01,
+        help="Camera height in metres (default 1.6 m, stated in the files).",
+    ),
+    layout: str = typer.Option(DEFAULT_LAYOUT, help="Per-view polygon: raw or manhattan."),
+    svg: str | None = typer.Option(None, help="SVG plan path (default: beside the mesh)."),
+    dxf: str | None = typer.Option(None, help="DXF plan path (default: beside the mesh)."),
+    json_path: str | None = typer.Option(None, "--json", help="Room JSON path (default: beside the mesh)."),
+    no_svg: bool = typer.Option(False, "--no-svg", help="Do not write the SVG plan."),
+    no_dxf: bool = typer.Option(False, "--no-dxf", help="Do not write the DXF plan."),
+    no_json: bool = typer.Option(False, "--no-json", help="Do not write the room JSON."),
+    preview: Path | None = typer.Option(None, help="Draw boundaries and the fused plan into this PNG."),
+) -> None:
+    """Register every panorama to the first, fuse the layouts and write mesh, SVG, DXF and JSON."""
+    from gprcli.export import mesh_format, write_all
+    from gprcli.pipeline import reconstruct_files
+
+    try:
+        if len(images) < 2:
+            raise InputError("reconstruct needs at least two panoramas (use `gpr layout` for one)")
+        mesh_format(output)
+        estimator = _estimator(method, weights, layout)
+        with progress_bar("registering pairs", len(images) * (len(images) - 1) // 2) as advance:
+            result = reconstruct_files(images, estimator, camera_height, progress=advance)
+        if result.plan is None:
+            names = ", ".join(str(images[i]) for i in result.unregistered)
+            reasons = sorted(
+                {e.registration.reason for e in result.estimates.values() if not e.registration.ok}
+            )
+            typer.echo(f"registration failed for {names}: {'; '.join(reasons)}")
+            raise typer.Exit(EXIT_FAILED)
+        plan = result.plan
+        extra = {
+            "method": method,
+            "registrations": [
+                {
+                    "parent": result.plan.names[p],
+                    "child": result.plan.names[c],
+                    "inliers": r.inliers,
+                    "confidence": r.confidence,
+                }
+                for p, c, r in result.edges
+            ],
+        }
+        written = write_all(
+            plan,
+            output,
+            svg=_side_file(svg, not no_svg),
+            dxf=_side_file(dxf, not no_dxf),
+            json=_side_file(json_path, not no_json),
+            extra=extra,
+        )
+        if preview is not None:
+            from gprcli.visualize import reconstruction_figure, write_png
+
+            full = [estimator.read(p) for p in images]
+            written.append(write_png(preview, reconstruction_figure(full, result, plan.names)))
+    except GprError as err:
+        fail(err)
+    _print_plan(plan, result.edges)
+    for path in written:
+        typer.echo(f"wrote {path}")
+
+
+def _print_plan(plan, edges) -> None:
+    scale = plan.camera_height_m
+    note = "" if plan.camera_height_known else " (default camera height 1.6 m)"
+    for name, pose in zip(plan.names, plan.poses, strict=True):
+        tx, tz = pose.translation
+        typer.echo(
+            f"  {name}: rotation {pose.rotation_deg:7.2f} deg, position X {tx * scale:+.2f} m "
+            f"Z {tz * scale:+.2f} m"
+        )
+    for parent, child, reg in edges:
+        typer.echo(
+            f"  {plan.names[child]} -> {plan.names[parent]}: {reg.inliers} inliers, "
+            f"confidence {reg.confidence:.2f}"
+        )
+    area = float(Polygon(plan.polygon).area) * scale**2
+    typer.echo(f"room: {area:.1f} m^2, floor to ceiling {plan.height * scale:.2f} m{note}")
+
+
+@app.command("layout")
+def layout_command(
+    image: Path = typer.Argument(..., help="One panorama."),
+    output: Path = typer.Option(..., "-o", "--output", help="Mesh file: .obj, .glb or .ply."),
+    weights: Path | None = typer.Option(None, help="Checkpoint (default: the shipped weights)."),
+    camera_height: float | None = typer.Option(
+        None, "--camera-height", min=0.01, help="Camera height in metres."
+    ),
+    layout: str = typer.Option(DEFAULT_LAYOUT, help="Polygon: raw or manhattan."),
+) -> None:
+    """The room seen from one panorama: mesh, SVG, DXF and JSON."""
+    from gprcli.export import mesh_format, write_all
+    from gprcli.pipeline import layout_file
+
+    try:
+        mesh_format(output)
+        plan = layout_file(image, _estimator("gprnet", weights, layout), camera_height)
+        written = write_all(plan, output)
+    except GprError as err:
+        fail(err)
+    _print_plan(plan, [])
+    for path in written:
+        typer.echo(f"wrote {path}")
 
 
 def run() -> None:  # pragma: no cover - console entry point alias

@@ -68,7 +68,15 @@ def to_rgb_float(image: np.ndarray, name: str | os.PathLike = "image", size=None
     h, w = image.shape[:2]
     if abs(w / h - 2.0) > 2.0 * ASPECT_TOLERANCE:
         raise InputError(f"{name}: {w}x{h} is not an equirectangular panorama (width must be 2 x height)")
-    if size is not None and (w, h) != tuple(size):
-        interp = cv2.INTER_AREA if w > size[0] else cv2.INTER_LINEAR
-        image = cv2.resize(np.ascontiguousarray(image), tuple(size), interpolation=interp)
+    if size is not None:
+        image = resize_panorama(image, size)
     return np.ascontiguousarray(image, dtype=np.float32)
+
+
+def resize_panorama(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """Resize a float RGB panorama to (W, H): area averaging when shrinking, bilinear when enlarging."""
+    h, w = image.shape[:2]
+    if (w, h) == tuple(size):
+        return image
+    interp = cv2.INTER_AREA if w > size[0] else cv2.INTER_LINEAR
+    return cv2.resize(np.ascontiguousarray(image), tuple(size), interpolation=interp)

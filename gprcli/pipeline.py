@@ -9,6 +9,7 @@ Methods that register a pair:
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 from dataclasses import dataclass
@@ -20,7 +21,7 @@ import numpy as np
 from gprcli.errors import InputError
 from gprcli.fusion import FloorPlan, fuse
 from gprcli.geometry.pose import Pose
-from gprcli.image import read_panorama
+from gprcli.image import read_panorama, resize_panorama
 from gprcli.layout import Layout, LayoutConfig, layout_from_boundaries
 from gprcli.registration import RansacConfig, Registration, register_prediction
 from gprcli.types import Prediction
@@ -183,7 +184,11 @@ def reconstruct(
         for j in range(i + 1, v):
             fa = full_images[i] if full_images is not None else None
             fb = full_images[j] if full_images is not None else None
-            estimates[(i, j)] = estimator.estimate(images[i], images[j], fa, fb)
+            estimate = estimator.estimate(images[i], images[j], fa, fb)
+            if _same_image(images[i], images[j]):  # a duplicate says nothing about where it was taken
+                failed = Registration.failed("the same image twice", estimator.method)
+                estimate = dataclasses.replace(estimate, registration=failed)
+            estimates[(i, j)] = estimate
             if progress is not None:
                 progress(1)
 
@@ -227,3 +232,58 @@ def reconstruct(
     if all(p is not None for p in poses):
         plan = fuse(layouts, poses, names, camera_height_m)
     return Reconstruction(plan, layouts, poses, edges, estimates)
+
+
+def _same_image(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and np.array_equal(a, b)
+
+
+def read_inputs(
+    paths: list[str | os.PathLike], estimator: Estimator
+) -> tuple[list[np.ndarray], list[np.ndarray] | None]:
+    """Read every panorama at the network's size (and at 1024x512 for feature methods); a bad file raises
+    :class:`InputError` naming it before any work is done."""
+    originals = [read_panorama(p) for p in paths]  # every file checked before the model loads
+    images = [resize_panorama(im, estimator.input_size) for im in originals]
+    full = [resize_panorama(im, (1024, 512)) for im in originals] if estimator.method == "sift" else None
+    for i in range(len(images)):
+        for j in range(i + 1, len(images)):
+            if _same_image(images[i], images[j]):
+                log.warning("%s and %s are the same image", paths[i], paths[j])
+    return images, full
+
+
+def register_files(
+    path_a: str | os.PathLike, path_b: str | os.PathLike, estimator: Estimator
+) -> PairEstimate:
+    """Register panorama B to panorama A (files); the same image twice fails with a reason."""
+    (image_a, image_b), full = read_inputs([path_a, path_b], estimator)
+    estimate = estimator.estimate(image_a, image_b, *(full or (None, None)))
+    if _same_image(image_a, image_b):
+        reason = "the two panoramas are the same image: nothing to register"
+        return dataclasses.replace(estimate, registration=Registration.failed(reason, estimator.method))
+    return estimate
+
+
+def reconstruct_files(
+    paths: list[str | os.PathLike],
+    estimator: Estimator,
+    camera_height_m: float | None = None,
+    progress=None,
+) -> Reconstruction:
+    """:func:`reconstruct` on image files, named by their file names."""
+    images, full = read_inputs(paths, estimator)
+    names = [Path(p).name for p in paths]
+    return reconstruct(images, estimator, names, camera_height_m, full, progress)
+
+
+def layout_file(
+    path: str | os.PathLike, estimator: Estimator, camera_height_m: float | None = None
+) -> FloorPlan:
+    """One view's room: the network sees the panorama as both views of a pair; view A's boundaries are used."""
+    image = estimator.read(path)
+    prediction = estimator.predict(image, image)
+    layout = layout_from_boundaries(
+        prediction.ceiling_v[0], prediction.floor_v[0], prediction.u, estimator.layout_config
+    )
+    return fuse([layout], [Pose.identity()], [Path(path).name], camera_height_m)

@@ -425,6 +425,34 @@ def layout_command(
         typer.echo(f"wrote {path}")
 
 
+@app.command("inspect")
+def inspect_command(
+    zind: Path = typer.Option(..., "--zind", help="ZInD root (a tour folder or a folder of tours)."),
+    output: Path = typer.Option(..., "-o", "--output", help="PNG to write."),
+    pair: str | None = typer.Option(
+        None, help="Pair key (e.g. 000/floor_01/pano_14--pano_15); default the first."
+    ),
+    columns: int = typer.Option(256, min=8, help="Columns of the GT targets."),
+    samples: int = typer.Option(12, min=0, help="Correspondence lines to draw."),
+) -> None:
+    """Draw a pair's GT boundaries, sample correspondences, covisible spans and plan into one PNG."""
+    from gprcli.data.zind import find_pairs, load_root
+    from gprcli.visualize import inspect_pair
+
+    try:
+        pairs = find_pairs(load_root(zind))
+        if not pairs:
+            raise InputError(f"{zind}: no pairs with images")
+        chosen = pairs[0] if pair is None else next((p for p in pairs if p.key == pair), None)
+        if chosen is None:
+            keys = ", ".join(p.key for p in pairs[:5])
+            raise InputError(f"no pair {pair!r} in {zind} (e.g. {keys})")
+        inspect_pair(chosen, output, columns=columns, samples=samples)
+    except GprError as err:
+        fail(err)
+    typer.echo(f"{chosen.key}: wrote {output}")
+
+
 def run() -> None:  # pragma: no cover - console entry point alias
     app()
 

@@ -1,0 +1,427 @@
+"""Vectorised equirectangular renderer for synthetic rooms (:mod:`gprcli.data.synth_rooms`).
+
+Per column a ray is cast in the floor plane against the complete room polygon (wall distance, wall index,
+position along the wall); per row the latitude decides floor / wall / ceiling. Texture coordinates are
+world positions (floor, ceiling: floor-frame (x, y); walls: distance along the polygon outline and height)
+so that all panoramas of a room see the same surfaces. Furniture boxes are ray-box tests per column.
+All pixel/ray conventions come from :mod:`gprcli.geometry.equirect`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from gprcli.data import synth_textures as tex
+from gprcli.data.synth_rooms import Room
+from gprcli.geometry.equirect import column_to_u, row_to_v, u_to_lon, v_to_lat
+from gprcli.geometry.polygon import polygon_edges
+
+TEX = 256  # texture tile size in pixels
+
+
+@dataclass
+class RoomLook:
+    """Per-room appearance: textures (mip pyramids), tile sizes (camera heights), light, trim and decals."""
+
+    wall: list[np.ndarray]
+    wall_tile: float
+    floor: list[np.ndarray]
+    floor_tile: float
+    floor_angle: float  # radians: floor texture axes in the floor frame
+    ceiling: list[np.ndarray]
+    ceiling_tile: float
+    skirting: np.ndarray  # (3,)
+    skirting_height: float  # camera heights; 0 = none
+    edge_shade: np.ndarray  # (K,) per wall
+    lamp_power: np.ndarray  # (L,)
+    lamp_radius: np.ndarray  # (L,)
+    ambient: float
+    decals: list[np.ndarray | None]  # per room feature
+    emissive: list[bool]
+    box_textures: list[np.ndarray]
+
+
+def make_look(room: Room, rng: np.random.Generator) -> RoomLook:
+    """Draw a random appearance for ``room`` (textures scaled to the room's camera height)."""
+    unit = 1.0 / room.camera_m
+    floor_img, floor_tile_m = tex.floor_texture(rng, TEX)
+    decals: list[np.ndarray | None] = []
+    emissive: list[bool] = []
+    for f in room.features:
+        wm, hm = (f.w1 - f.w0) * room.camera_m, (f.z1 - f.z0) * room.camera_m
+        if f.kind == "door":
+            decal, _open = tex.door_decal(rng, wm, hm)
+        elif f.kind == "window":
+            decal = tex.window_decal(rng, wm, hm)
+        elif f.kind == "opening":
+            decal = tex.opening_decal(rng, wm, hm)
+        else:
+            decal = tex.picture_decal(rng, wm, hm)
+        decals.append(decal)
+        emissive.append(f.kind == "window")
+    skirting = (
+        np.full(3, rng.uniform(0.8, 0.97), np.float32)
+        if rng.random() < 0.6
+        else tex.WOODS[rng.integers(len(tex.WOODS))] * rng.uniform(0.7, 1.1)
+    )
+    k = len(room.complete)
+    return RoomLook(
+        wall=tex.mip_pyramid(tex.wall_texture(rng, TEX)),
+        wall_tile=rng.uniform(1.0, 2.5) * unit,
+        floor=tex.mip_pyramid(floor_img),
+        floor_tile=floor_tile_m * unit,
+        floor_angle=math.radians(room.axis_deg + float(rng.choice([0.0, 90.0]))),
+        ceiling=tex.mip_pyramid(tex.ceiling_texture(rng, TEX)),
+        ceiling_tile=rng.uniform(1.0, 2.0) * unit,
+        skirting=np.asarray(skirting, np.float32),
+        skirting_height=(rng.uniform(0.06, 0.14) * unit) if rng.random() < 0.85 else 0.0,
+        edge_shade=rng.uniform(0.72, 1.08, k).astype(np.float32),
+        lamp_power=rng.uniform(0.15, 0.5, len(room.lamps)).astype(np.float32),
+        lamp_radius=rng.uniform(0.1, 0.25, len(room.lamps)) * unit,
+        ambient=float(rng.uniform(0.6, 0.9)),
+        decals=decals,
+        emissive=emissive,
+        box_textures=[tex.box_texture(rng) for _ in room.boxes],
+    )
+
+
+def cast_walls(
+    origin: np.ndarray, directions: np.ndarray, polygon: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """First wall hit of each ray: (distance (N,), wall index (N,), fraction along that wall (N,)).
+
+    ``origin`` (2,), ``directions`` (N, 2) unit vectors, ``polygon`` (K, 2) in one frame; a ray that hits
+    nothing gets distance inf (index 0, fraction 0).
+    """
+    starts, vectors = polygon_edges(polygon)
+    d = directions[:, None, :]
+    rel = (starts - origin)[None]
+    denom = d[..., 0] * vectors[None, :, 1] - d[..., 1] * vectors[None, :, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (rel[..., 0] * vectors[None, :, 1] - rel[..., 1] * vectors[None, :, 0]) / denom
+        s = (rel[..., 0] * d[..., 1] - rel[..., 1] * d[..., 0]) / denom
+    ok = (np.abs(denom) > 1e-12) & (t > 1e-9) & (s >= -1e-9) & (s <= 1 + 1e-9)
+    t = np.where(ok, t, np.inf)
+    k = np.argmin(t, axis=1)
+    n = np.arange(len(directions))
+    dist = t[n, k]
+    frac = np.where(np.isfinite(dist), np.clip(s[n, k], 0.0, 1.0), 0.0)
+    return dist, k, frac
+
+
+def _sample(pyramid: list[np.ndarray], mx: np.ndarray, my: np.ndarray, level: int) -> np.ndarray:
+    """Bilinear, wrapping lookup of texture level ``level`` at level-0 pixel coordinates (mx, my)."""
+    level = int(min(max(level, 0), len(pyramid) - 1))
+    scale = np.float32(0.5**level)
+    return cv2.remap(
+        pyramid[level],
+        (mx + 0.5) * scale - 0.5,
+        (my + 0.5) * scale - 0.5,
+        interpolation=cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_WRAP,
+    )
+
+
+def _sample_by_rows(
+    pyramid: list[np.ndarray], mx: np.ndarray, my: np.ndarray, levels: np.ndarray
+) -> np.ndarray:
+    """Like :func:`_sample` with a mip level per row; runs of equal levels are sampled as one block."""
+    out = np.empty(mx.shape + (3,), np.float32)
+    change = np.nonzero(np.diff(levels))[0] + 1
+    bounds = np.concatenate([[0], change, [len(levels)]])
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        out[a:b] = _sample(pyramid, mx[a:b], my[a:b], int(levels[a]))
+    return out
+
+
+def _lamp_light(
+    gx: np.ndarray, gy: np.ndarray, lamps: np.ndarray, power: np.ndarray, height: float
+) -> np.ndarray:
+    """Sum over lamps of power * h^3 / (h^2 + rho^2)^1.5: a point light's falloff on a horizontal plane."""
+    acc = np.zeros(np.broadcast_shapes(gx.shape, gy.shape), np.float32)
+    h2 = np.float32(height * height)
+    for (lx, ly), p in zip(lamps, power, strict=True):
+        rho2 = (gx - np.float32(lx)) ** 2 + (gy - np.float32(ly)) ** 2
+        acc += np.float32(p) * (h2 / (h2 + rho2)) ** 1.5
+    return acc
+
+
+def _lowres(fn, rows: np.ndarray, cols: np.ndarray, factor: int = 4) -> np.ndarray:
+    """Evaluate a smooth field fn(rows (h,), cols (w,)) -> (h, w) on a coarse grid; upsample bilinearly."""
+    n_r, n_c = len(rows), len(cols)
+    rs = rows[::factor] if n_r > factor else rows
+    cs = cols[::factor]
+    coarse = np.ascontiguousarray(fn(rs, cs).astype(np.float32))
+    return cv2.resize(coarse, (n_c, n_r), interpolation=cv2.INTER_LINEAR)
+
+
+def render_panorama(
+    room: Room, look: RoomLook, index: int, size: tuple[int, int], rng: np.random.Generator
+) -> np.ndarray:
+    """Render camera ``index`` of ``room``: (H, W, 3) uint8 BGR (OpenCV order), H = size[1], W = size[0]."""
+    width, height = size
+    hc = float(room.ceiling)
+    t = room.cameras[index]
+    yaw = math.radians(float(room.yaws_deg[index]))
+    lon = u_to_lon(column_to_u(np.arange(width), width))
+    lat = v_to_lat(row_to_v(np.arange(height), height))
+    tan_lat = np.tan(lat).astype(np.float32)
+    # Camera ray (X, Z) = (sin lon, cos lon) is ZInD-local (x, y) = (-sin lon, cos lon); Rot(yaw) -> floor.
+    lx, ly = -np.sin(lon), np.cos(lon)
+    c, s = math.cos(yaw), math.sin(yaw)
+    dirs = np.stack([c * lx - s * ly, s * lx + c * ly], -1)
+    dist, edge, frac = cast_walls(t, dirs, room.complete)
+    dist = np.where(np.isfinite(dist), dist, 1e3)
+    _, vectors = polygon_edges(room.complete)
+    lengths = np.linalg.norm(vectors, axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(lengths)[:-1]])
+    wall_w = (cum[edge] + frac * lengths[edge]).astype(np.float32)  # (W,) position along the outline
+    along = frac * lengths[edge]
+    corner_dist = np.minimum(along, lengths[edge] - along)
+    normals = np.stack([-vectors[:, 1], vectors[:, 0]], -1) / lengths[:, None]
+    incidence = np.abs(np.sum(dirs * normals[edge], -1))
+    d32 = dist.astype(np.float32)
+
+    # Per column: rows [0, n_ceil) see the ceiling, rows [first_floor, H) the floor, the rest the wall.
+    row_ids = np.arange(height)
+    col_ids = np.arange(width)
+    n_ceil = np.searchsorted(-tan_lat, -np.float32(hc - 1.0) / d32, side="left")
+    first_floor = np.searchsorted(-tan_lat, np.float32(1.0) / d32, side="right")
+    wb0, wb1 = int(n_ceil.min()), int(first_floor.max())
+    cb, fb = int(n_ceil.max()), int(first_floor.min())
+    out = np.empty((height, width, 3), np.float32)
+
+    # ---- walls, on the band of rows where any column sees a wall
+    wrows = row_ids[wb0:wb1]
+    h_wall = d32[None, :] * tan_lat[wrows, None] + np.float32(1.0)  # height above the floor
+    scale_w = np.float32(TEX / look.wall_tile)
+    mx = np.broadcast_to(wall_w[None, :] * scale_w, h_wall.shape)
+    my = (np.float32(hc) - h_wall) * scale_w
+    # One mip level for the whole wall band (walls are low-contrast; the camera blur hides the rest).
+    footprint = dist * (2 * math.pi / width) * scale_w / np.maximum(incidence, 0.25)
+    level = int(
+        np.clip(np.floor(np.log2(max(float(np.percentile(footprint, 30)), 1e-6))), 0, len(look.wall) - 1)
+    )
+    wall = _sample(look.wall, np.ascontiguousarray(mx), my, level)
+    foot_x = (t[0] + dirs[:, 0] * dist).astype(np.float32)
+    foot_y = (t[1] + dirs[:, 1] * dist).astype(np.float32)
+    col_shade = (
+        look.edge_shade[edge]
+        * (look.ambient + 1.4 * _lamp_light(foot_x, foot_y, room.lamps, look.lamp_power, hc * 0.7))
+        * (1.0 - 0.18 * np.exp(-corner_dist / 0.12))
+    ).astype(np.float32)
+
+    def wall_field(rs: np.ndarray, cs: np.ndarray) -> np.ndarray:
+        h = d32[None, cs] * tan_lat[rs, None] + 1.0
+        ao = 1.0 - 0.22 * np.exp(-np.clip(h, 0, 10) / 0.1) - 0.15 * np.exp(-np.clip(hc - h, 0, 10) / 0.1)
+        return col_shade[None, cs] * ao
+
+    wall_shade = _lowres(wall_field, wrows, col_ids)
+    if look.skirting_height > 0:
+        skirt = h_wall < np.float32(look.skirting_height)
+        np.copyto(wall, look.skirting, where=skirt[..., None])
+        top_line = skirt & (h_wall > np.float32(look.skirting_height * 0.85))
+        np.multiply(wall, np.float32(0.85), out=wall, where=top_line[..., None])
+    wall *= wall_shade[..., None]
+
+    # ---- wall features (decals), per feature only on the columns it covers
+    for f, decal, emissive in zip(room.features, look.decals, look.emissive, strict=True):
+        w0 = cum[f.edge] + f.w0
+        w1 = cum[f.edge] + f.w1
+        cols = np.nonzero((edge == f.edge) & (wall_w >= w0) & (wall_w <= w1))[0]
+        if len(cols) == 0 or decal is None:
+            continue
+        hw = h_wall[:, cols]
+        inside = (hw >= f.z0) & (hw <= f.z1) & (hw <= hc) & (hw >= 0)
+        if not inside.any():
+            continue
+        dh, dw = decal.shape[:2]
+        ax = np.broadcast_to(((wall_w[cols] - w0) / (w1 - w0) * (dw - 1)).astype(np.float32)[None], hw.shape)
+        ay = ((np.float32(f.z1) - hw) / np.float32(f.z1 - f.z0) * np.float32(dh - 1)).astype(np.float32)
+        colour = cv2.remap(
+            decal, np.ascontiguousarray(ax), ay, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        )
+        if not emissive:
+            colour = colour * wall_shade[:, cols, None]
+        block = wall[:, cols]
+        np.copyto(block, colour, where=inside[..., None])
+        wall[:, cols] = block
+
+    # ---- floor (rows fb..H) and ceiling (rows 0..cb)
+    d_lat = math.pi / height
+    for rows, plane, pyr, tile, ang in (
+        (row_ids[fb:], -1.0, look.floor, look.floor_tile, look.floor_angle),
+        (row_ids[:cb], hc - 1.0, look.ceiling, look.ceiling_tile, 0.0),
+    ):
+        if len(rows) == 0:
+            continue
+        tl = tan_lat[rows].astype(np.float64)
+        with np.errstate(divide="ignore"):
+            r = np.clip(np.where(np.abs(tl) > 1e-6, plane / tl, 1e3), 0.0, 1e3)
+        ca, sa = math.cos(ang), math.sin(ang)
+        sc = TEX / tile
+        rot = np.array([[ca, sa], [-sa, ca]]) * sc  # floor frame -> texture pixels
+        tt = rot @ t
+        dd = (dirs @ rot.T).astype(np.float32)
+        r32 = r.astype(np.float32)
+        fx = np.float32(tt[0]) + r32[:, None] * dd[None, :, 0]
+        fy = np.float32(tt[1]) + r32[:, None] * dd[None, :, 1]
+        abs_lat = np.abs(lat[rows])
+        foot = np.sqrt(
+            r * (2 * math.pi / width) * abs(plane) * d_lat / np.maximum(np.sin(abs_lat) ** 2, 1e-6)
+        )
+        levels = np.clip(np.floor(np.log2(np.maximum(foot * sc, 1e-6))), 0, len(pyr) - 1).astype(int)
+        colour = _sample_by_rows(pyr, fx, fy, levels)
+        floor = plane < 0
+
+        def field(rs: np.ndarray, cs: np.ndarray, r=r, floor=floor) -> np.ndarray:
+            gx = t[0] + r[rs, None] * dirs[None, cs, 0]
+            gy = t[1] + r[rs, None] * dirs[None, cs, 1]
+            gap = np.maximum(dist[None, cs] - r[rs, None], 0.0)
+            if floor:  # lamps, soft darkening near the walls
+                return (look.ambient + _lamp_light(gx, gy, room.lamps, look.lamp_power, hc)) * (
+                    1.0 - 0.25 * np.exp(-gap / 0.1)
+                )
+            return (look.ambient * 0.95 + 0.6 * _lamp_light(gx, gy, room.lamps, look.lamp_power, 0.6)) * (
+                1.0 - 0.15 * np.exp(-gap / 0.1)
+            )
+
+        colour *= _lowres(field, np.arange(len(rows)), col_ids)[..., None]
+        if not floor:
+            # lamp discs and vents: only on the rows whose ceiling distance can reach them
+            lamps_tex = room.lamps @ rot.T
+            cam_tex = rot @ t
+            r_tex = r * sc
+            half_v = 0.12 / room.camera_m * sc
+            spots = [(p, rad, True) for p, rad in zip(lamps_tex, look.lamp_radius * sc, strict=True)]
+            spots += [(p, half_v * 1.5, False) for p in room.vents @ rot.T]
+            for (px, py), rad, is_lamp in spots:
+                rho = math.hypot(px - cam_tex[0], py - cam_tex[1])
+                sel = np.nonzero((r_tex > rho - 1.3 * rad) & (r_tex < rho + 1.3 * rad))[0]
+                if len(sel) == 0:
+                    continue
+                a, b = int(sel.min()), int(sel.max()) + 1
+                ex, ey = fx[a:b] - np.float32(px), fy[a:b] - np.float32(py)
+                blk = colour[a:b]
+                if is_lamp:
+                    rho2 = ex * ex + ey * ey
+                    np.copyto(blk, np.float32(0.8), where=(rho2 < (rad * 1.25) ** 2)[..., None])
+                    np.copyto(blk, np.float32(2.5), where=(rho2 < rad * rad)[..., None])
+                else:
+                    hv = np.float32(half_v)
+                    vent = (np.abs(ex) < hv) & (np.abs(ey) < hv)
+                    slat = vent & ((ex.astype(np.int32) % 6) < 3)
+                    np.multiply(blk, np.float32(0.75), out=blk, where=vent[..., None])
+                    np.multiply(blk, np.float32(0.8), out=blk, where=slat[..., None])
+        out[rows] = colour
+    wall_mask = (wrows[:, None] >= n_ceil[None, :]) & (wrows[:, None] < first_floor[None, :])
+    np.copyto(out[wb0:wb1], wall, where=wall_mask[..., None])
+
+    # ---- furniture boxes
+    box_depth = np.full((height, width), np.inf, np.float32)
+    for bx, btex in zip(room.boxes, look.box_textures, strict=True):
+        _render_box(out, box_depth, bx, btex, t, dirs, dist, tan_lat, look)
+
+    # ---- camera effects
+    return _camera_effects(out, lat, lon, rng)
+
+
+def _render_box(
+    out: np.ndarray,
+    box_depth: np.ndarray,
+    bx,
+    btex: np.ndarray,
+    t: np.ndarray,
+    dirs: np.ndarray,
+    wall_dist: np.ndarray,
+    tan_lat: np.ndarray,
+    look: RoomLook,
+) -> None:
+    """Ray-box test per column (slabs in the box's frame), then per pixel side/top hits, in place."""
+    e1 = bx.axis
+    e2 = np.array([-e1[1], e1[0]])
+    rel = t - bx.centre
+    o = np.array([rel @ e1, rel @ e2])
+    d = np.stack([dirs @ e1, dirs @ e2], -1)
+    half = np.array([bx.half_length, bx.half_depth])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1 = (-half - o) / d
+        t2 = (half - o) / d
+    tmin = np.minimum(t1, t2)
+    tmax = np.maximum(t1, t2)
+    tin = np.nanmax(tmin, axis=1)
+    tout = np.nanmin(tmax, axis=1)
+    face = np.argmax(tmin, axis=1)  # 0: an end face (normal e1), 1: a long face (normal e2)
+    cols = np.nonzero((tin < tout) & (tin > 0) & (tin < wall_dist))[0]
+    if len(cols) == 0:
+        return
+    tin_c = tin[cols].astype(np.float32)
+    tout_c = tout[cols].astype(np.float32)
+    y_in = tin_c[None, :] * tan_lat[:, None]
+    top_y = np.float32(bx.height - 1.0)
+    side = (y_in >= -1.0) & (y_in <= top_y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_top = top_y / tan_lat[:, None]
+    top = (y_in > top_y) & (t_top >= tin_c[None]) & (t_top <= tout_c[None]) & (tan_lat[:, None] < 0)
+    depth = np.where(side, tin_c[None], np.where(top, t_top, np.inf)).astype(np.float32)
+    hit = (side | top) & (depth < box_depth[:, cols])
+    if not hit.any():
+        return
+    # texture coordinates: side faces (along the face, height); top (the two box axes)
+    hit_pt = t[None] + dirs[cols] * tin[cols, None]
+    along = np.where(face[cols] == 0, (hit_pt - bx.centre) @ e2, (hit_pt - bx.centre) @ e1).astype(np.float32)
+    size_px = btex.shape[0] / 0.8  # texture pixels per camera height
+    mx = np.broadcast_to(along[None] * np.float32(size_px), hit.shape)
+    my = np.where(side, (top_y - y_in) * np.float32(size_px), 0).astype(np.float32)
+    colour = cv2.remap(btex, np.ascontiguousarray(mx), my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+    face_shade = np.where(face[cols] == 0, 0.75, 0.92).astype(np.float32)
+    shade = np.where(top, np.float32(1.08), face_shade[None]) * np.float32(look.ambient + 0.15)
+    shade = shade * np.where(side, 1.0 - 0.3 * np.exp(-np.clip(y_in + 1.0, 0, 10) / 0.06), 1.0).astype(
+        np.float32
+    )
+    colour *= shade[..., None]
+    block = out[:, cols]
+    block[hit] = colour[hit]
+    out[:, cols] = block
+    bd = box_depth[:, cols]
+    bd[hit] = depth[hit]
+    box_depth[:, cols] = bd
+
+
+def _camera_effects(
+    img: np.ndarray, lat: np.ndarray, lon: np.ndarray, rng: np.random.Generator
+) -> np.ndarray:
+    """Blur, exposure, white balance, tone curve, tripod blob at the nadir, sensor noise -> uint8 BGR."""
+    height, width = img.shape[:2]
+    sigma = rng.uniform(0.3, 1.1) * width / 1024
+    img = cv2.GaussianBlur(img, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
+    # Exposure and a warm-biased white balance, then quantise linear values [0, 2] to 8 bits; the tone
+    # curve (soft shoulder, random gamma) is applied at the end as a LUT, so values above ~1.3 blow out.
+    exposure = rng.uniform(0.75, 1.2)
+    wb = 1.0 + np.array([rng.uniform(-0.03, 0.12), rng.uniform(-0.03, 0.05), rng.uniform(-0.12, 0.03)])
+    disp = img * (wb * exposure * 127.5).astype(np.float32)
+    shoulder = rng.uniform(1.5, 3.0)
+    gamma = rng.uniform(0.95, 1.35)
+    x = np.arange(256) / 127.5
+    curve = (1.0 - np.exp(-shoulder * x)) / (1.0 - np.exp(-shoulder * 1.3))
+    lut = np.clip(255.0 * np.clip(curve, 0, 1) ** gamma + 0.5, 0, 255).astype(np.uint8)
+    # tripod: a dark blob around the nadir with a wavy outline
+    rows0 = int(height * 0.88)
+    edge = (
+        -math.pi / 2
+        + rng.uniform(0.09, 0.17)
+        + 0.03 * np.sin(lon * int(rng.integers(2, 5)) + rng.uniform(0, 2 * math.pi))
+    )
+    alpha = (1.0 / (1.0 + np.exp((lat[rows0:, None] - edge[None, :]) / 0.01))).astype(np.float32)[..., None]
+    dark = np.float32(127.5 * rng.uniform(0.02, 0.08))
+    disp[rows0:] = disp[rows0:] * (1 - alpha) + dark * alpha
+    # sensor noise: slightly correlated (half resolution), luminance
+    noise = rng.standard_normal((height // 2, width // 2), dtype=np.float32)
+    noise = cv2.resize(noise, (width, height), interpolation=cv2.INTER_LINEAR)
+    disp += (noise * np.float32(127.5 * rng.uniform(0.004, 0.025)))[..., None]
+    np.clip(disp, 0.0, 255.0, out=disp)
+    return cv2.LUT(cv2.cvtColor(disp.astype(np.uint8), cv2.COLOR_RGB2BGR), lut)

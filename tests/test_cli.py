@@ -1,0 +1,198 @@
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from gprcli import __version__
+from gprcli.cli import app
+from gprcli.data.targets import pair_targets
+from gprcli.data.zind import find_pairs, load_tour
+from gprcli.pipeline import Estimator
+
+runner = CliRunner()
+
+
+def invoke(*args):
+    return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
+
+
+@pytest.fixture(scope="module")
+def pair(synth_tour):
+    pairs = find_pairs(load_tour(synth_tour))
+    return pairs[0]
+
+
+@pytest.fixture()
+def oracle_predict(monkeypatch, pair):
+    """The network replaced by the GT targets of the synthetic pair (images A, B in that order)."""
+    target = pair_targets(pair, 32)
+
+    def predict(self, image_a, image_b):
+        return target if not np.array_equal(image_a, image_b) else target
+
+    monkeypatch.setattr(Estimator, "predict", predict)
+    return target
+
+
+def test_version():
+    result = invoke("--version")
+    assert result.exit_code == 0 and __version__ in result.output
+
+
+def test_register_writes_pose_json(pair, tiny_weights, oracle_predict, tmp_path):
+    out = tmp_path / "pose.json"
+    result = invoke("register", pair.a.image_path, pair.b.image_path, "-o", out, "--weights", tiny_weights)
+    assert result.exit_code == 0, result.output
+    doc = json.loads(out.read_text())
+    assert doc["format"] == "gpr-pose/1" and doc["status"] == "ok" and doc["method"] == "gprnet"
+    rot = doc["a_from_b"]["rotation_deg"]
+    assert abs((rot - pair.a_from_b.rotation_deg + 180) % 360 - 180) < 1.0
+    np.testing.assert_allclose(doc["a_from_b"]["translation"], pair.a_from_b.translation, atol=0.05)
+    np.testing.assert_allclose(doc["translation_m"], np.array(doc["a_from_b"]["translation"]) * 1.6)
+    assert "rotation" in result.output and "confidence" in result.output
+
+
+def test_register_failure_exits_3_with_failed_json(pair, tiny_weights, tmp_path):
+    out = tmp_path / "pose.json"
+    result = invoke("register", pair.a.image_path, pair.a.image_path, "-o", out, "--weights", tiny_weights)
+    assert result.exit_code == 3
+    doc = json.loads(out.read_text())
+    assert doc["status"] == "failed" and doc["a_from_b"] is None and "same image" in doc["reason"]
+
+
+def test_reconstruct_writes_every_file(pair, tiny_weights, oracle_predict, tmp_path):
+    mesh = tmp_path / "room.obj"
+    preview = tmp_path / "preview.png"
+    result = invoke(
+        "reconstruct", pair.a.image_path, pair.b.image_path, "-o", mesh, "--weights", tiny_weights,
+        "--camera-height", 1.5, "--preview", preview,
+    )
+    assert result.exit_code == 0, result.output
+    for suffix in (".obj", ".svg", ".dxf", ".json"):
+        assert mesh.with_suffix(suffix).stat().st_size > 0
+    assert cv2.imread(str(preview)) is not None
+    room = json.loads(mesh.with_suffix(".json").read_text())
+    assert room["camera_height_m"] == 1.5 and len(room["views"]) == 2
+    assert "m^2" in result.output
+
+
+def test_reconstruct_flags_turn_files_off(pair, tiny_weights, oracle_predict, tmp_path):
+    mesh = tmp_path / "room.glb"
+    result = invoke(
+        "reconstruct", pair.a.image_path, pair.b.image_path, "-o", mesh, "--weights", tiny_weights,
+        "--no-dxf", "--svg", tmp_path / "plan.svg",
+    )
+    assert result.exit_code == 0, result.output
+    assert mesh.exists() and (tmp_path / "plan.svg").exists()
+    assert not mesh.with_suffix(".dxf").exists() and mesh.with_suffix(".json").exists()
+
+
+def test_layout_of_one_view(pair, tiny_weights, oracle_predict, tmp_path):
+    mesh = tmp_path / "one.ply"
+    result = invoke("layout", pair.a.image_path, "-o", mesh, "--weights", tiny_weights)
+    assert result.exit_code == 0, result.output
+    assert mesh.exists() and mesh.with_suffix(".svg").exists()
+
+
+def _write_bytes(path: Path, data: bytes) -> Path:
+    path.write_bytes(data)
+    return path
+
+
+def _write(path: Path, image: np.ndarray) -> Path:
+    cv2.imwrite(str(path), image)
+    return path
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda d: d / "missing.jpg", "no such file"),
+        (lambda d: _write(d / "square.png", np.zeros((64, 64, 3), np.uint8)), "not an equirectangular"),
+        (lambda d: _write_bytes(d / "text.jpg", b"not an image"), "not a readable"),
+        (lambda d: _write_bytes(d / "cut.jpg", cv2.imencode(".jpg", np.zeros((64, 128, 3), np.uint8))[1][:300].tobytes()),
+         "truncated"),
+    ],
+)
+def test_bad_inputs_exit_2_with_one_line(make, message, pair, tiny_weights, tmp_path):
+    bad = make(tmp_path)
+    out = tmp_path / "pose.json"
+    result = invoke("register", pair.a.image_path, bad, "-o", out, "--weights", tiny_weights)
+    assert result.exit_code == 2
+    assert message in result.output and str(bad) in result.output
+    assert "Traceback" not in result.output
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "convert",
+    [
+        lambda im: cv2.cvtColor(im, cv2.COLOR_BGR2GRAY),
+        lambda im: cv2.cvtColor(im, cv2.COLOR_BGR2BGRA),
+        lambda im: im.astype(np.uint16) * 257,
+    ],
+    ids=["grey", "rgba", "16-bit"],
+)
+def test_other_image_kinds_are_read(convert, pair, tiny_weights, oracle_predict, tmp_path):
+    image = cv2.imread(str(pair.b.image_path))
+    path = _write(tmp_path / "b.png", convert(image))
+    result = invoke("register", pair.a.image_path, path, "--weights", tiny_weights)
+    assert result.exit_code == 0, result.output
+
+
+def test_missing_weights_is_one_clear_error(pair, tmp_path):
+    result = invoke("register", pair.a.image_path, pair.b.image_path, "--weights", tmp_path / "none.safetensors")
+    assert result.exit_code == 2 and "no such weights file" in result.output
+
+
+def test_unknown_method_and_mesh_suffix(pair, tiny_weights, tmp_path):
+    assert invoke("register", pair.a.image_path, pair.b.image_path, "--method", "magic").exit_code == 2
+    result = invoke("reconstruct", pair.a.image_path, pair.b.image_path, "-o", tmp_path / "room.stl")
+    assert result.exit_code == 2 and ".obj" in result.output
+
+
+def test_eval_oracle_on_the_zind_sample(zind_sample, tmp_path):
+    report = tmp_path / "report.json"
+    csv = tmp_path / "pairs.csv"
+    result = invoke("eval", "--zind", zind_sample, "--method", "oracle", "--report", report, "--csv", csv)
+    assert result.exit_code == 0, result.output
+    summary = json.loads(report.read_text())
+    assert summary["pairs"] == 3 and summary["failed"] == 0
+    assert summary["R_mAA@5"] >= 0.99 and summary["T_mAA@5"] >= 0.99
+    assert summary["iou2d_visible"] >= 0.97
+    assert len(csv.read_text().strip().splitlines()) == 4
+
+
+def test_eval_oracle_on_a_synthetic_tour(synth_tour, tmp_path):
+    report = tmp_path / "report.json"
+    result = invoke("eval", "--zind", synth_tour, "--method", "oracle", "--report", report)
+    assert result.exit_code == 0, result.output
+    summary = json.loads(report.read_text())
+    assert summary["pairs"] >= 1 and summary["R_mAA@5"] >= 0.99
+
+
+def test_synth_writes_tours(tmp_path):
+    result = invoke("synth", tmp_path / "out", "--tours", 1, "--seed", 3, "--size", "128x64")
+    assert result.exit_code == 0, result.output
+    assert len(load_tour(next((tmp_path / "out").iterdir()))) >= 2
+    assert invoke("synth", tmp_path / "bad", "--size", "100x100").exit_code == 2
+
+
+def test_train_two_steps_then_resume(synth_tour, tmp_path):
+    model = json.dumps({k: v for k, v in __import__("tests.conftest", fromlist=["x"]).TINY_MODEL.items()})
+    run = tmp_path / "run"
+    args = ["train", "--data", synth_tour, "--val-data", synth_tour, "--out", run, "--batch-size", 1,
+            "--val-every", 2, "--val-pairs", 1, "--model", model, "--workers", 0]
+    result = invoke(*args, "--steps", 2)
+    assert result.exit_code == 0, result.output
+    assert (run / "best.safetensors").exists() and (run / "optimizer.pt").exists()
+    lines = [json.loads(x) for x in (run / "log.jsonl").read_text().splitlines()]
+    assert any("val" in x for x in lines) and all(np.isfinite(x["total"]) for x in lines if "total" in x)
+    result = invoke(*args, "--steps", 3, "--resume")
+    assert result.exit_code == 0, result.output
+    from gprcli.model.checkpoint import read_checkpoint
+
+    assert read_checkpoint(run / "last.safetensors")[2]["step"] == 3

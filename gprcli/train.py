@@ -28,14 +28,14 @@ from torch import nn
 from torch.utils.data import DataLoader, Dataset
 
 from gprcli.atomic import atomic_path, write_text
-from gprcli.data.augment import augment
+from gprcli.data.augment import Augmentation, colour_jitter
 from gprcli.data.targets import pair_targets
 from gprcli.data.zind import Pair, find_pairs, load_root
 from gprcli.errors import InputError
 from gprcli.image import read_panorama
 from gprcli.model.checkpoint import load_checkpoint, save_checkpoint
 from gprcli.model.gprnet import GPRNet, ModelConfig
-from gprcli.model.losses import LossConfig, targets_from_predictions, training_losses
+from gprcli.model.losses import LossConfig, cycle_correspondence, gprnet_losses, targets_from_predictions
 
 log = logging.getLogger(__name__)
 
@@ -54,8 +54,14 @@ class TrainConfig:
         val_every: steps between validations (through the real registration and fusion code).
         val_pairs: at most this many held-out pairs per validation.
         log_every: steps between log lines.
-        augment: independent yaw per view, joint mirror, A/B swap, colour jitter.
+        augment: independent yaw per view, joint mirror, A/B swap (and colour jitter when the backbone
+            trains).
         cycle: train the cycle-consistency losses.
+        freeze_backbone: keep the ImageNet backbone fixed and cache its feature maps (of each image and
+            its mirror image): a step then costs only the transformer, about 10x less on a CPU. Yaw
+            augmentation is then in whole feature columns (W / 32 pixels), exact thanks to the circular
+            padding; there is no colour jitter.
+        clip_grad: gradient norm clipping (a boundary near the horizon means a huge depth).
         workers: data-loading processes per training process.
         threads: torch intra-op threads (0: leave torch's default).
         seed: everything random derives from it.
@@ -75,6 +81,8 @@ class TrainConfig:
     log_every: int = 10
     augment: bool = True
     cycle: bool = True
+    freeze_backbone: bool = True
+    clip_grad: float = 1.0
     workers: int = 1
     threads: int = 0
     seed: int = 0
@@ -119,35 +127,77 @@ class PairDataset(Dataset):
     def __len__(self) -> int:
         return len(self.pairs)
 
+    def target(self, index: int):
+        if index not in self._targets:
+            self._targets[index] = pair_targets(self.pairs[index], self.columns)
+        return self._targets[index]
+
+    def heights(self, index: int) -> np.ndarray:
+        pair = self.pairs[index]
+        return np.array([pair.a.ceiling_height, pair.b.ceiling_height])
+
     def __getitem__(self, index: int):
         pair = self.pairs[index]
-        if index not in self._targets:
-            self._targets[index] = pair_targets(pair, self.columns)
-        target = self._targets[index]
-        images = (read_panorama(pair.a.image_path, self.size), read_panorama(pair.b.image_path, self.size))
-        heights = np.array([pair.a.ceiling_height, pair.b.ceiling_height])
+        target, heights = self.target(index), self.heights(index)
+        image_a = torch.from_numpy(read_panorama(pair.a.image_path, self.size)).permute(2, 0, 1)
+        image_b = torch.from_numpy(read_panorama(pair.b.image_path, self.size)).permute(2, 0, 1)
         if self.augment:
             rng = np.random.default_rng([self.seed, self.epoch, index])
-            swapped_before = target
-            images, target = augment(images, target, rng)
-            if target.ceiling_v is not swapped_before.ceiling_v and _was_swapped(swapped_before, target):
-                heights = heights[::-1].copy()
-        return (
-            torch.from_numpy(np.ascontiguousarray(images[0])).permute(2, 0, 1),
-            torch.from_numpy(np.ascontiguousarray(images[1])).permute(2, 0, 1),
-            target,
-            heights,
-        )
+            aug = Augmentation.draw(rng, self.columns)
+            target, heights = aug.targets(target, heights)
+            image_a, image_b = aug.maps(image_a, image_b, self.columns)
+            image_a = torch.from_numpy(colour_jitter(image_a.permute(1, 2, 0).numpy(), rng)).permute(2, 0, 1)
+            image_b = torch.from_numpy(colour_jitter(image_b.permute(1, 2, 0).numpy(), rng)).permute(2, 0, 1)
+        return image_a.contiguous(), image_b.contiguous(), target, heights
 
 
-def _was_swapped(before, after) -> bool:
-    """Whether ``augment`` exchanged the views: compare the sorted ceiling rows (rolls and mirrors keep
-    each view's multiset of values)."""
-    a0, a1 = np.sort(after.ceiling_v[0]), np.sort(after.ceiling_v[1])
-    b0, b1 = np.sort(before.ceiling_v[0]), np.sort(before.ceiling_v[1])
-    if np.allclose(a0, b0) and np.allclose(a1, b1):
-        return False
-    return bool(np.allclose(a0, b1) and np.allclose(a1, b0))
+class FeatureBank:
+    """Frozen-backbone feature maps of each panorama and of its mirror image, computed once (fp16)."""
+
+    def __init__(self, model: GPRNet, size: tuple[int, int], device: torch.device):
+        self.model = model
+        self.size = size
+        self.device = device
+        self.store: dict[str, torch.Tensor] = {}
+
+    @torch.no_grad()
+    def get(self, path: Path, mirrored: bool) -> torch.Tensor:
+        key = str(path)
+        if key not in self.store:
+            image = torch.from_numpy(read_panorama(path, self.size)).permute(2, 0, 1)[None].to(self.device)
+            was = self.model.backbone.training
+            self.model.backbone.eval()
+            feats = self.model.backbone(torch.cat([image, torch.flip(image, dims=(-1,))]))
+            self.model.backbone.train(was)
+            self.store[key] = feats.to(torch.float16).cpu()
+        return self.store[key][int(mirrored)].to(self.device, torch.float32)
+
+
+def feature_batch(dataset: PairDataset, bank: FeatureBank, indices: list[int], epoch: int):
+    """Augmented cached features and targets of a batch of pairs: (feats_a, feats_b, Targets)."""
+    feats_a, feats_b, targets, heights = [], [], [], []
+    for index in indices:
+        pair = dataset.pairs[index]
+        target, h = dataset.target(index), dataset.heights(index)
+        aug = Augmentation()
+        if dataset.augment:
+            rng = np.random.default_rng([dataset.seed, epoch, index])
+            width = bank.get(pair.a.image_path, False).shape[-1]
+            aug = Augmentation.draw(rng, dataset.columns, step=dataset.columns // width)
+        target, h = aug.targets(target, h)
+        fa, fb = bank.get(pair.a.image_path, aug.mirror), bank.get(pair.b.image_path, aug.mirror)
+        width = fa.shape[-1]
+        shift_a, shift_b = aug.roll_a * width // dataset.columns, aug.roll_b * width // dataset.columns
+        if aug.mirror:  # flip(roll(image, s)) = roll(flip(image), -s), and the bank holds flip(image)'s map
+            shift_a, shift_b = -shift_a, -shift_b
+        fa, fb = torch.roll(fa, shift_a, dims=-1), torch.roll(fb, shift_b, dims=-1)
+        if aug.swap:
+            fa, fb = fb, fa
+        feats_a.append(fa)
+        feats_b.append(fb)
+        targets.append(target)
+        heights.append(h)
+    return torch.stack(feats_a), torch.stack(feats_b), targets_from_predictions(targets, np.stack(heights))
 
 
 def collate(batch):
@@ -179,7 +229,11 @@ def split_pairs(config: TrainConfig) -> tuple[list[Pair], list[Pair]]:
 # Model and optimiser
 # --------------------------------------------------------------------------------------------------
 class LossModule(nn.Module):
-    """The network and its losses as one module, so DistributedDataParallel sees one forward."""
+    """The network and its losses as one module, so DistributedDataParallel sees one forward.
+
+    ``forward(a, b, targets, features=False)``: a and b are image batches, or with ``features=True``
+    backbone feature maps (the frozen-backbone path).
+    """
 
     def __init__(self, model: GPRNet, loss_config: LossConfig, cycle: bool):
         super().__init__()
@@ -187,19 +241,22 @@ class LossModule(nn.Module):
         self.loss_config = loss_config
         self.cycle = cycle
 
-    def forward(self, image_a, image_b, targets):
-        terms, _ = training_losses(self.model, image_a, image_b, targets, self.loss_config, self.cycle)
-        return terms
+    def forward(self, a, b, targets, features: bool = False):
+        memory = self.model.encode_features(a, b) if features else self.model.encode(a, b)
+        pred = self.model.decode_columns(memory, targets.u)
+        cycle_back = cycle_correspondence(self.model, memory, targets.correspondence) if self.cycle else None
+        return gprnet_losses(pred, targets, cycle_back, self.loss_config)
 
 
 def make_optimizer(model: GPRNet, config: TrainConfig) -> torch.optim.Optimizer:
-    backbone = list(model.backbone.parameters())
-    ids = {id(p) for p in backbone}
+    """Adam (0.9, 0.999): ``lr`` for the transformer and heads, ``backbone_lr`` for the backbone."""
+    backbone = [p for p in model.backbone.parameters() if p.requires_grad]
+    ids = {id(p) for p in model.backbone.parameters()}
     rest = [p for p in model.parameters() if id(p) not in ids]
-    return torch.optim.Adam(
-        [{"params": rest, "lr": config.lr}, {"params": backbone, "lr": config.backbone_lr}],
-        betas=(0.9, 0.999),
-    )
+    groups = [{"params": rest, "lr": config.lr}]
+    if backbone:
+        groups.append({"params": backbone, "lr": config.backbone_lr})
+    return torch.optim.Adam(groups, betas=(0.9, 0.999))
 
 
 @dataclass
@@ -282,92 +339,80 @@ def train(
         model_config = ModelConfig.from_dict(config.model)
         model = GPRNet(model_config)
     model = model.to(dist.device).train()
+    if config.freeze_backbone:
+        for p in model.backbone.parameters():
+            p.requires_grad_(False)
     optimizer = make_optimizer(model, config)
     if resume and (out / "optimizer.pt").exists():
         optimizer.load_state_dict(torch.load(out / "optimizer.pt", map_location=dist.device))
 
     size = (model_config.image_width, model_config.image_height)
     dataset = PairDataset(train_pairs, size, model_config.num_queries, config.augment, config.seed)
-    sampler = None
-    if dist.world > 1:
-        sampler = torch.utils.data.distributed.DistributedSampler(
-            dataset, dist.world, dist.rank, seed=config.seed
-        )
-    loader_kwargs = dict(
-        batch_size=config.batch_size,
-        collate_fn=collate,
-        num_workers=config.workers,
-        drop_last=len(dataset) >= config.batch_size * dist.world,
-        persistent_workers=config.workers > 0,
-    )
+    bank = FeatureBank(model, size, dist.device) if config.freeze_backbone else None
     module = LossModule(model, LossConfig(), config.cycle)
     if dist.world > 1:
         module = nn.parallel.DistributedDataParallel(
             module, device_ids=[dist.device] if dist.device.type == "cuda" else None
         )
-
+    summary = _data_summary(config, train_pairs, val_pairs)
     if dist.main:
         out.mkdir(parents=True, exist_ok=True)
         write_text(out / "train_config.json", json.dumps(config.to_dict(), indent=2) + "\n")
-        write_text(
-            out / "data.json", json.dumps(_data_summary(config, train_pairs, val_pairs), indent=2) + "\n"
-        )
+        write_text(out / "data.json", json.dumps(summary, indent=2) + "\n")
     log_file = out / "log.jsonl"
 
-    def save(extra_metrics: dict | None = None, name: str = "last") -> None:
-        extra = {
-            "step": step,
-            "best": best,
-            "train_config": config.to_dict(),
-            "data": _data_summary(config, train_pairs, val_pairs),
-        }
-        if extra_metrics:
-            extra["val"] = extra_metrics
+    def save(metrics: dict | None = None, name: str = "last") -> None:
+        extra = {"step": step, "best": best, "train_config": config.to_dict(), "data": summary}
+        if metrics:
+            extra["val"] = metrics
         save_checkpoint(out / f"{name}.safetensors", model, extra=extra)
         if name == "last":
             with atomic_path(out / "optimizer.pt") as tmp:
                 torch.save(optimizer.state_dict(), tmp)
 
-    epoch = step * config.batch_size * dist.world // max(1, len(dataset))
+    if len(dataset) < dist.world * (config.batch_size if bank is None else 1):
+        raise InputError(
+            f"{len(dataset)} training pairs are too few for {dist.world} processes of batch {config.batch_size}"
+        )
+    per_epoch = max(1, len(dataset) // (config.batch_size * dist.world))
+    epoch = step // per_epoch
     started = time.perf_counter()
+    start_step = step
     try:
         while step < config.steps:
             dataset.epoch = epoch
-            if sampler is not None:
-                sampler.set_epoch(epoch)
-            loader = DataLoader(
-                dataset,
-                sampler=sampler,
-                shuffle=sampler is None,
-                generator=torch.Generator().manual_seed(config.seed + epoch),
-                **loader_kwargs,
-            )
-            for image_a, image_b, targets in loader:
+            for a, b, targets in _batches(dataset, bank, config, dist, epoch):
                 if step >= config.steps:
                     break
-                image_a, image_b = image_a.to(dist.device), image_b.to(dist.device)
-                targets = targets.to(dist.device)
-                terms = module(image_a, image_b, targets)
+                terms = module(
+                    a.to(dist.device), b.to(dist.device), targets.to(dist.device), bank is not None
+                )
                 optimizer.zero_grad(set_to_none=True)
                 terms["total"].backward()
+                if config.clip_grad > 0:
+                    nn.utils.clip_grad_norm_(model.parameters(), config.clip_grad)
                 optimizer.step()
                 step += 1
+                if not dist.main:
+                    continue
                 values = {k: float(v.detach()) for k, v in terms.items()}
-                if dist.main:
-                    if progress is not None:
-                        progress(step, values)
-                    if step % config.log_every == 0 or step == 1:
-                        rate = step * config.batch_size * dist.world / (time.perf_counter() - started)
-                        _append(log_file, {"step": step, "pairs_per_s": rate, **values})
-                    if step % config.val_every == 0 or step == config.steps:
-                        metrics = validate(model, val_pairs) if val_pairs else {}
-                        _append(log_file, {"step": step, "val": metrics})
-                        log.info("step %d validation: %s", step, metrics)
-                        score = metrics.get("R_mAA@10", -math.inf) if metrics else -math.inf
-                        save(metrics)
-                        if score >= best or not (out / "best.safetensors").exists():
-                            best = max(best, score)
-                            save(metrics, "best")
+                if progress is not None:
+                    progress(step, values)
+                if step % config.log_every == 0 or step == start_step + 1:
+                    rate = (
+                        (step - start_step) * config.batch_size * dist.world / (time.perf_counter() - started)
+                    )
+                    _append(log_file, {"step": step, "pairs_per_s": rate, **values})
+                if step % config.val_every == 0 or step == config.steps:
+                    metrics = validate(model, val_pairs) if val_pairs else {}
+                    _append(log_file, {"step": step, "val": metrics})
+                    log.info("step %d validation: %s", step, metrics)
+                    score = metrics.get("R_mAA@10", -math.inf) if metrics else -math.inf
+                    improved = score >= best or not (out / "best.safetensors").exists()
+                    best = max(best, score)
+                    save(metrics)
+                    if improved:
+                        save(metrics, "best")
             epoch += 1
     except KeyboardInterrupt:
         if dist.main:
@@ -377,8 +422,45 @@ def train(
     if dist.main:
         save()
     if dist.world > 1:
+        # Every rank must hold the same weights; record each rank's checksum so that is checkable.
+        checksum = torch.stack([p.detach().double().sum() for p in model.parameters()]).sum().reshape(1)
+        gathered = [torch.zeros_like(checksum) for _ in range(dist.world)]
+        torch.distributed.all_gather(gathered, checksum)
+        if dist.main:
+            _append(log_file, {"step": step, "weight_checksums": [float(g) for g in gathered]})
         torch.distributed.destroy_process_group()
     return out / "best.safetensors"
+
+
+def _batches(
+    dataset: PairDataset, bank: FeatureBank | None, config: TrainConfig, dist: Distributed, epoch: int
+):
+    """One epoch of (a, b, Targets): this rank's share of a seeded shuffle (every rank sees the same
+    order and takes every world-th batch)."""
+    if bank is None:
+        sampler = None
+        if dist.world > 1:
+            sampler = torch.utils.data.distributed.DistributedSampler(
+                dataset, dist.world, dist.rank, seed=config.seed
+            )
+            sampler.set_epoch(epoch)
+        yield from DataLoader(
+            dataset,
+            batch_size=config.batch_size,
+            sampler=sampler,
+            shuffle=sampler is None,
+            generator=torch.Generator().manual_seed(config.seed + epoch),
+            collate_fn=collate,
+            num_workers=config.workers,
+            drop_last=len(dataset) >= config.batch_size * dist.world,
+        )
+        return
+    order = np.random.default_rng([config.seed, epoch]).permutation(len(dataset))
+    batches = [order[i : i + config.batch_size] for i in range(0, len(order), config.batch_size)]
+    # Every rank must take the same number of steps, or the others wait for it forever.
+    batches = batches[: len(batches) - len(batches) % dist.world]
+    for k in range(dist.rank, len(batches), dist.world):
+        yield feature_batch(dataset, bank, [int(i) for i in batches[k]], epoch)
 
 
 def _append(path: Path, record: dict) -> None:

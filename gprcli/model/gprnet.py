@@ -376,11 +376,21 @@ class GPRNet(nn.Module):
         """Two panorama batches (B, 3, H, W), RGB in [0, 1] -> encoder :class:`Memory`."""
         self._check_images(image_a, image_b)
         batch = image_a.shape[0]
-        feats = self.input_proj(self.backbone(torch.cat([image_a, image_b], dim=0)))  # (2B, d, h, w)
+        feats = self.backbone(torch.cat([image_a, image_b], dim=0))  # (2B, C, h, w)
+        return self.encode_features(feats[:batch], feats[batch:])
+
+    def encode_features(self, feats_a: torch.Tensor, feats_b: torch.Tensor) -> Memory:
+        """Backbone feature maps (B, C, h, w) of both views -> encoder :class:`Memory`.
+
+        The second half of :meth:`encode`; training with a frozen backbone caches the feature maps and
+        starts here. The image size is the config's (the maps must come from images of that size).
+        """
+        batch = feats_a.shape[0]
+        feats = self.input_proj(torch.cat([feats_a, feats_b], dim=0))  # (2B, d, h, w)
         h, w = feats.shape[-2:]
         tokens = feats.flatten(2).transpose(1, 2)  # (2B, h w, d)
         tokens = torch.cat([tokens[:batch], tokens[batch:]], dim=1)  # (B, 2 h w, d)
-        pos = self.token_positions(h, w, image_a.shape[-2], image_a.shape[-1])
+        pos = self.token_positions(h, w, self.config.image_height, self.config.image_width)
         for layer in self.encoder:
             tokens = layer(tokens, pos)
         return Memory(tokens=tokens, pos=pos)

@@ -70,3 +70,25 @@ def test_augment_is_seeded_and_keeps_ranges():
     np.testing.assert_array_equal(out1[0][0], out2[0][0])
     assert out1[0][0].min() >= 0 and out1[0][0].max() <= 1
     assert ((out1[1].correspondence >= 0) & (out1[1].correspondence < 1)).all()
+
+
+def test_augmentation_draw_matches_the_single_steps():
+    from gprcli.data.augment import Augmentation
+
+    _, _, target = two_views("L", n=N)
+    rng = np.random.default_rng(11)
+    for _ in range(8):
+        aug = Augmentation.draw(rng, N)
+        ims = images()
+        expected_images, expected = roll_view(ims, target, 0, aug.roll_a)
+        expected_images, expected = roll_view(expected_images, expected, 1, aug.roll_b)
+        if aug.mirror:
+            expected_images, expected = mirror(expected_images, expected)
+        if aug.swap:
+            expected_images, expected = swap(expected_images, expected)
+        got, heights = aug.targets(target, np.array([1.5, 2.5]))
+        assert_same_targets(got, expected)
+        a, b = aug.maps(np.moveaxis(ims[0], -1, 0), np.moveaxis(ims[1], -1, 0), N)
+        np.testing.assert_array_equal(np.moveaxis(a, 0, -1), expected_images[0])
+        np.testing.assert_array_equal(np.moveaxis(b, 0, -1), expected_images[1])
+        assert heights.tolist() == ([2.5, 1.5] if aug.swap else [1.5, 2.5])

@@ -1,0 +1,87 @@
+"""Benchmark: seconds per stage of one pair, warm, and a whole cold `gpr register` process.
+
+``python bench/pipeline.py [--weights W] [--repeat 5] [--threads 2] [A B]`` (default pair:
+examples/pair1). Each stage is timed over --repeat runs after one warm-up and the median is printed;
+the cold figure is the wall time of ``gpr register A B`` as a fresh process (interpreter start, imports,
+model load, everything), median of 3.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def timed(fn, repeat: int):
+    fn()
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("images", nargs="*", default=[ROOT / "examples/pair1/a.jpg", ROOT / "examples/pair1/b.jpg"])
+    parser.add_argument("--weights", default=None)
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    from gprcli.export import write_all
+    from gprcli.fusion import fuse
+    from gprcli.geometry.pose import Pose
+    from gprcli.image import read_panorama, resize_panorama
+    from gprcli.pipeline import Estimator, layouts_from_prediction
+    from gprcli.registration import register_prediction
+
+    a, b = (Path(p) for p in args.images[:2])
+    start = time.perf_counter()
+    estimator = Estimator("gprnet", args.weights)
+    estimator.model  # noqa: B018
+    load = time.perf_counter() - start
+    size = estimator.input_size
+    rows = [("model load (in process)", load)]
+    t, (ia, ib) = timed(lambda: tuple(resize_panorama(read_panorama(p), size) for p in (a, b)), args.repeat)
+    rows.append(("decode + resize both images", t))
+    t, pred = timed(lambda: estimator.predict(ia, ib), args.repeat)
+    rows.append(("network forward", t))
+    t, (la, lb) = timed(lambda: layouts_from_prediction(pred, estimator.layout_config), args.repeat)
+    rows.append(("layouts from boundaries", t))
+    t, reg = timed(lambda: register_prediction(la, lb, pred, estimator.ransac_config), args.repeat)
+    rows.append(("registration (RANSAC + refit)", t))
+    pose = reg.a_from_b if reg.ok else Pose.identity()
+    t, plan = timed(lambda: fuse([la, lb], [Pose.identity(), pose]), args.repeat)
+    rows.append(("fusion", t))
+    with tempfile.TemporaryDirectory() as tmp:
+        t, _ = timed(lambda: write_all(plan, Path(tmp) / "room.obj"), args.repeat)
+    rows.append(("exports (obj, svg, dxf, json)", t))
+    warm = sum(v for k, v in rows[1:])
+    cold = []
+    cmd = [sys.executable, "-m", "gprcli.cli", "register", str(a), str(b)]
+    if args.weights:
+        cmd += ["--weights", str(args.weights)]
+    for _ in range(3):
+        start = time.perf_counter()
+        subprocess.run(cmd, capture_output=True, check=False)
+        cold.append(time.perf_counter() - start)
+    print(f"python bench/pipeline.py {' '.join(sys.argv[1:])}   (torch threads {args.threads}, {reg.status})")
+    for name, value in rows:
+        print(f"  {name:34s} {value * 1000:8.1f} ms")
+    print(f"  {'warm pair, end to end':34s} {warm * 1000:8.1f} ms")
+    print(f"  {'cold `gpr register` process':34s} {statistics.median(cold) * 1000:8.1f} ms")
+
+
+if __name__ == "__main__":
+    main()

@@ -179,6 +179,10 @@ def train_command(
     seed: int = typer.Option(0, help="Random seed."),
     no_augment: bool = typer.Option(False, "--no-augment", help="Turn augmentation off."),
     no_cycle: bool = typer.Option(False, "--no-cycle", help="Turn the cycle-consistency losses off."),
+    train_backbone: bool = typer.Option(
+        False, "--train-backbone", help="Fine-tune the backbone (default: frozen, its feature maps cached)."
+    ),
+    warmup: int = typer.Option(100, min=0, help="Steps of linear learning-rate warm-up."),
     resume: bool = typer.Option(False, "--resume", help="Continue the run in --out."),
 ) -> None:
     """Train GPR-Net (also under `torchrun --nproc_per_node K -m gprcli.train ...`)."""
@@ -206,6 +210,8 @@ def train_command(
         workers=workers,
         threads=threads,
         seed=seed,
+        freeze_backbone=not train_backbone,
+        warmup=warmup,
     )
     try:
         with progress_bar("train", steps) as advance:

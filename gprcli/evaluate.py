@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import logging
 import math
 import os
@@ -25,6 +26,7 @@ from gprcli.errors import GprError, InputError
 from gprcli.fusion import fuse
 from gprcli.geometry.polygon import from_shapely, largest_polygon, to_shapely
 from gprcli.geometry.pose import Pose
+from gprcli.image import read_panorama
 from gprcli.layout import LayoutConfig
 from gprcli.metrics import (
     PairResult,
@@ -142,16 +144,12 @@ def evaluate(
 
 
 def _read_full(path: Path) -> np.ndarray:
-    from gprcli.image import read_panorama
-
     return read_panorama(path, (1024, 512))
 
 
 def write_csv(results: list[PairResult], path: str | os.PathLike) -> None:
     """Per-pair results as CSV (one row per pair, the PairResult fields as columns)."""
     fields = [f.name for f in dataclasses.fields(PairResult)]
-    import io
-
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=fields)
     writer.writeheader()

@@ -16,6 +16,7 @@ import json
 import logging
 import math
 import os
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -62,6 +63,7 @@ class TrainConfig:
             augmentation is then in whole feature columns (W / 32 pixels), exact thanks to the circular
             padding; there is no colour jitter.
         clip_grad: gradient norm clipping (a boundary near the horizon means a huge depth).
+        warmup: steps of linear learning-rate warm-up from 0.
         workers: data-loading processes per training process.
         threads: torch intra-op threads (0: leave torch's default).
         seed: everything random derives from it.
@@ -83,6 +85,7 @@ class TrainConfig:
     cycle: bool = True
     freeze_backbone: bool = True
     clip_grad: float = 1.0
+    warmup: int = 100
     workers: int = 1
     threads: int = 0
     seed: int = 0
@@ -345,6 +348,7 @@ def train(
     optimizer = make_optimizer(model, config)
     if resume and (out / "optimizer.pt").exists():
         optimizer.load_state_dict(torch.load(out / "optimizer.pt", map_location=dist.device))
+    base_lrs = [group["lr"] for group in optimizer.param_groups]
 
     size = (model_config.image_width, model_config.image_height)
     dataset = PairDataset(train_pairs, size, model_config.num_queries, config.augment, config.seed)
@@ -391,6 +395,9 @@ def train(
                 terms["total"].backward()
                 if config.clip_grad > 0:
                     nn.utils.clip_grad_norm_(model.parameters(), config.clip_grad)
+                warm = min(1.0, (step + 1) / config.warmup) if config.warmup > 0 else 1.0
+                for group, lr in zip(optimizer.param_groups, base_lrs, strict=True):
+                    group["lr"] = lr * warm
                 optimizer.step()
                 step += 1
                 if not dist.main:
@@ -483,7 +490,7 @@ def main(argv: list[str] | None = None) -> None:
     """Entry point for ``torchrun -m gprcli.train`` (same options as ``gpr train``)."""
     from gprcli.cli import app
 
-    app(["train", *(argv if argv is not None else __import__("sys").argv[1:])])
+    app(["train", *(argv if argv is not None else sys.argv[1:])])
 
 
 if __name__ == "__main__":

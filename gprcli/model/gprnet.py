@@ -64,6 +64,11 @@ class ModelConfig:
             the ImageNet classifier) and is 4x cheaper to project.
         circular_padding: left/right circular padding in the backbone.
         cyclic_x: cyclic x positional encoding (see module docstring).
+        correspondence_head: "matching" (default): the query's decoded feature is compared with the
+            other view's encoded token columns; a cyclic soft-argmax over the columns gives a coarse
+            correspondence and an MLP adds an offset of at most one token column. "regression": the
+            paper's MLP regressing the (cos, sin) of the correspondence directly (learns far slower on
+            CPU budgets: no correspondence emerged in 2000 training pairs).
         freeze_backbone_bn: keep the backbone's BatchNorm layers in eval mode (ImageNet statistics) while
             training; small panorama batches give poor batch statistics.
         d_model, nhead, num_encoder_layers, num_decoder_layers, dim_feedforward, dropout: transformer.
@@ -77,6 +82,7 @@ class ModelConfig:
     head_conv: bool = False
     circular_padding: bool = True
     cyclic_x: bool = True
+    correspondence_head: str = "matching"
     freeze_backbone_bn: bool = True
     d_model: int = 256
     nhead: int = 8
@@ -89,6 +95,9 @@ class ModelConfig:
     image_width: int = 512
 
     def __post_init__(self) -> None:
+        if self.correspondence_head not in ("matching", "regression"):
+            raise InputError(f"model config: correspondence_head must be matching or regression, "
+                             f"got {self.correspondence_head!r}")
         if self.backbone not in BACKBONES:
             raise InputError(f"model config: unknown backbone {self.backbone!r}; choose one of "
                              f"{', '.join(BACKBONES)}")
@@ -239,6 +248,8 @@ class Memory:
 
     tokens: torch.Tensor
     pos: torch.Tensor
+    height: int = 0
+    width: int = 0
 
 
 @dataclass(frozen=True)
@@ -328,7 +339,11 @@ class GPRNet(nn.Module):
                                      for _ in range(config.num_decoder_layers))
         self.decoder_norm = nn.LayerNorm(d)
         self.boundary_head = MLP(d, d, 2)
-        self.correspondence_head = MLP(d, d, 2)
+        self.correspondence_head = MLP(d, d, 2) if config.correspondence_head == "regression" else None
+        if config.correspondence_head == "matching":
+            self.match_query = nn.Linear(d, d)
+            self.match_key = nn.Linear(d, d)
+            self.match_offset = MLP(d, d, 1)
         self.covisibility_head = MLP(d, d, 1)
         self.register_buffer("query_u", torch.from_numpy(equirect.column_centres(config.num_queries)).float(),
                              persistent=False)
@@ -393,7 +408,7 @@ class GPRNet(nn.Module):
         pos = self.token_positions(h, w, self.config.image_height, self.config.image_width)
         for layer in self.encoder:
             tokens = layer(tokens, pos)
-        return Memory(tokens=tokens, pos=pos)
+        return Memory(tokens=tokens, pos=pos, height=h, width=w)
 
     def query_positions(self, query_u: torch.Tensor, view: torch.Tensor) -> torch.Tensor:
         """(..., ) columns u and view ids (0/1) -> (..., d) query encoding: x-encoding of u, zero y half,
@@ -424,10 +439,32 @@ class GPRNet(nn.Module):
             tgt = layer(tgt, query_pos, memory.tokens, memory.pos)
         tgt = self.decoder_norm(tgt)
         boundary = torch.sigmoid(self.boundary_head(tgt))
-        vec = self.correspondence_head(tgt)
-        corr = equirect.wrap_u(torch.atan2(vec[..., 1], vec[..., 0]) / (2.0 * math.pi))
+        if self.correspondence_head is not None:
+            vec = self.correspondence_head(tgt)
+            corr = equirect.wrap_u(torch.atan2(vec[..., 1], vec[..., 0]) / (2.0 * math.pi))
+        else:
+            vec, corr = self._match(memory, tgt, view_t)
         return QueryOutputs(ceiling_v=-boundary[..., 0], floor_v=boundary[..., 1], correspondence=corr,
                             correspondence_vec=vec, covisibility_logit=self.covisibility_head(tgt)[..., 0])
+
+    def _match(self, memory: Memory, tgt: torch.Tensor, view: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Correspondence by matching: (B, M, d) decoded queries of views ``view`` (B, M) against the token
+        columns of the other view -> ((B, M, 2) expected (cos, sin), (B, M) u in the other view)."""
+        batch, _, d = tgt.shape
+        h, w = memory.height, memory.width
+        columns = memory.tokens.reshape(batch, 2, h, w, d).mean(dim=2)  # (B, 2, w, d) per-column features
+        keys = self.match_key(columns)
+        query = self.match_query(tgt)
+        scores = torch.einsum("bmd,bvwd->bmvw", query, keys) / math.sqrt(d)  # (B, M, 2, w)
+        other = (1 - view)[..., None, None].expand(-1, -1, 1, w)
+        prob = torch.softmax(torch.gather(scores, 2, other)[:, :, 0], dim=-1)  # (B, M, w)
+        bb = self.backbone
+        col_u = grid_coordinates(w, bb.feature_offset_px, bb.stride, self.config.image_width).to(tgt)
+        angle = 2.0 * math.pi * col_u
+        vec = torch.stack([(prob * torch.cos(angle)).sum(-1), (prob * torch.sin(angle)).sum(-1)], dim=-1)
+        coarse = torch.atan2(vec[..., 1], vec[..., 0]) / (2.0 * math.pi)
+        offset = torch.tanh(self.match_offset(tgt)[..., 0]) / w
+        return vec, equirect.wrap_u(coarse + offset)
 
     def decode_columns(self, memory: Memory, query_u: torch.Tensor | None = None) -> PredictionTensors:
         """Query the same columns (default: the N column centres) in both views -> PredictionTensors."""

@@ -323,12 +323,7 @@ def load_tour(tour_dir: str | Path, require_images: bool = True) -> list[Panoram
     file = tour_dir / ANNOTATION_FILE
     if not file.is_file():
         raise DataError(f"{file}: no such file (not a ZInD tour folder)")
-    try:
-        data = json.loads(file.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise DataError(f"{file}: not valid JSON ({exc})") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataError(f"{file}: cannot be read ({exc})") from None
+    data = _read_json(file)
     merger = _field(data, "merger", file, "the top level")
     meters_per_coordinate = data.get("scale_meters_per_coordinate") or {}
 
@@ -386,15 +381,21 @@ def load_root(root: str | Path, split: str | None = None, require_images: bool =
     return panos
 
 
+def _read_json(file: Path) -> Any:
+    try:
+        return json.loads(file.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise DataError(f"{file}: not valid JSON ({exc})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DataError(f"{file}: cannot be read ({exc})") from None
+
+
 def _read_partition(file: Path, split: str) -> set[str]:
     if split not in SPLITS:
         raise DataError(f"unknown split '{split}': use one of {', '.join(SPLITS)}")
     if not file.is_file():
         raise DataError(f"{file}: no such file, needed to select the '{split}' split")
-    try:
-        data = json.loads(file.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise DataError(f"{file}: not valid JSON ({exc})") from None
+    data = _read_json(file)
     ids = _field(data, split, file, "the top level")
     if not isinstance(ids, list):
         raise DataError(f"{file}: field '{split}' must be a list of tour ids")

@@ -64,6 +64,11 @@ class ModelConfig:
             the ImageNet classifier) and is 4x cheaper to project.
         circular_padding: left/right circular padding in the backbone.
         cyclic_x: cyclic x positional encoding (see module docstring).
+        query_init: "column" (default): each query starts from the encoded features of its own view's
+            column at u (the token column stack, interpolated around the seam, projected to d_model), so
+            queries differ from the first layer on; "zeros": COTR's zero start, where the query position
+            enters only through attention (on CPU budgets every query then gave the same boundary: the
+            predicted floor v varied 0.0025 across columns against 0.15 in the ground truth).
         correspondence_head: "matching" (default): the query's decoded feature is compared with the
             other view's encoded token columns; a cyclic soft-argmax over the columns gives a coarse
             correspondence and an MLP adds an offset of at most one token column. "regression": the
@@ -83,6 +88,7 @@ class ModelConfig:
     circular_padding: bool = True
     cyclic_x: bool = True
     correspondence_head: str = "matching"
+    query_init: str = "column"
     freeze_backbone_bn: bool = True
     d_model: int = 256
     nhead: int = 8
@@ -95,6 +101,8 @@ class ModelConfig:
     image_width: int = 512
 
     def __post_init__(self) -> None:
+        if self.query_init not in ("column", "zeros"):
+            raise InputError(f"model config: query_init must be column or zeros, got {self.query_init!r}")
         if self.correspondence_head not in ("matching", "regression"):
             raise InputError(f"model config: correspondence_head must be matching or regression, "
                              f"got {self.correspondence_head!r}")
@@ -340,6 +348,9 @@ class GPRNet(nn.Module):
         self.decoder_norm = nn.LayerNorm(d)
         self.boundary_head = MLP(d, d, 2)
         self.correspondence_head = MLP(d, d, 2) if config.correspondence_head == "regression" else None
+        if config.query_init == "column":
+            rows = config.image_height // self.backbone.stride
+            self.query_from_column = nn.Linear(rows * d, d)
         if config.correspondence_head == "matching":
             self.match_query = nn.Linear(d, d)
             self.match_key = nn.Linear(d, d)
@@ -434,7 +445,10 @@ class GPRNet(nn.Module):
             query_u = query_u.expand(batch, -1)
         view_t = torch.as_tensor(view, device=query_u.device, dtype=torch.long).expand_as(query_u)
         query_pos = self.query_positions(query_u, view_t)  # (B, M, d)
-        tgt = torch.zeros_like(query_pos)
+        if self.config.query_init == "column":
+            tgt = self.query_from_column(self._own_columns(memory, query_u, view_t))
+        else:
+            tgt = torch.zeros_like(query_pos)
         for layer in self.decoder:
             tgt = layer(tgt, query_pos, memory.tokens, memory.pos)
         tgt = self.decoder_norm(tgt)
@@ -446,6 +460,25 @@ class GPRNet(nn.Module):
             vec, corr = self._match(memory, tgt, view_t)
         return QueryOutputs(ceiling_v=-boundary[..., 0], floor_v=boundary[..., 1], correspondence=corr,
                             correspondence_vec=vec, covisibility_logit=self.covisibility_head(tgt)[..., 0])
+
+    def _own_columns(self, memory: Memory, query_u: torch.Tensor, view: torch.Tensor) -> torch.Tensor:
+        """(B, M, h d) the encoded token column of each query's own view at u, linearly interpolated
+        between the two nearest token columns, around the seam."""
+        batch, _, d = memory.tokens.shape
+        h, w = memory.height, memory.width
+        columns = memory.tokens.reshape(batch, 2, h, w, d).permute(0, 1, 3, 2, 4).reshape(batch, 2, w, h * d)
+        bb = self.backbone
+        u0 = float(grid_coordinates(1, bb.feature_offset_px, bb.stride, self.config.image_width)[0])
+        pos = equirect.wrap_u(query_u - u0) * w  # token-column coordinate, column j at j
+        j0 = torch.floor(pos).long() % w
+        j1 = (j0 + 1) % w
+        frac = (pos - torch.floor(pos))[..., None]
+        flat = columns.reshape(batch, 2 * w, h * d)
+
+        def take(j: torch.Tensor) -> torch.Tensor:  # (B, M) column of the query's own view -> (B, M, h d)
+            return torch.gather(flat, 1, (view * w + j)[..., None].expand(-1, -1, h * d))
+
+        return take(j0) * (1 - frac) + take(j1) * frac
 
     def _match(self, memory: Memory, tgt: torch.Tensor, view: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Correspondence by matching: (B, M, d) decoded queries of views ``view`` (B, M) against the token

@@ -62,6 +62,7 @@ def main(
         handlers=[RichHandler(console=console, show_path=False, show_time=False)],
         force=True,
     )
+    logging.getLogger("ezdxf").setLevel(logging.WARNING)  # its document set-up chatter is not news
 
 
 def fail(error: GprError) -> None:

@@ -31,7 +31,7 @@ def oracle_predict(monkeypatch, pair):
     target = pair_targets(pair, 32)
 
     def predict(self, image_a, image_b):
-        return target if not np.array_equal(image_a, image_b) else target
+        return target
 
     monkeypatch.setattr(Estimator, "predict", predict)
     return target

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,14 +28,10 @@ from gprcli.geometry.equirect import (
 from gprcli.geometry.polygon import iou
 from gprcli.geometry.pose import Pose
 
-SAMPLE = Path(__file__).resolve().parents[3] / "shared" / "zind_sample" / "000"
-
 
 @pytest.fixture(scope="module")
-def sample() -> list[Panorama]:
-    if not (SAMPLE / "zind_data.json").is_file():
-        pytest.skip(f"ZInD sample tour not found at {SAMPLE}")
-    return load_tour(SAMPLE, require_images=False)
+def sample(zind_sample) -> list[Panorama]:
+    return load_tour(zind_sample / "000", require_images=False)
 
 
 @pytest.fixture(scope="module")

@@ -21,15 +21,14 @@ from gprcli.data.zind import (
 )
 from gprcli.errors import DataError
 from gprcli.geometry.equirect import rotate_xz
+from tests.conftest import SAMPLE as ZIND_SAMPLE
 
-SAMPLE = Path(__file__).resolve().parents[3] / "shared" / "zind_sample" / "000"
+SAMPLE = ZIND_SAMPLE / "000"
 
 
 @pytest.fixture(scope="module")
-def sample() -> list[Panorama]:
-    if not (SAMPLE / "zind_data.json").is_file():
-        pytest.skip(f"ZInD sample tour not found at {SAMPLE}")
-    return load_tour(SAMPLE, require_images=False)
+def sample(zind_sample) -> list[Panorama]:
+    return load_tour(zind_sample / "000", require_images=False)
 
 
 # ------------------------------------------------------------------------------------------------

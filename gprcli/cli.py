@@ -184,7 +184,17 @@ def train_command(
         False, "--train-backbone", help="Fine-tune the backbone (default: frozen, its feature maps cached)."
     ),
     warmup: int = typer.Option(100, min=0, help="Steps of linear learning-rate warm-up."),
+    schedule: str = typer.Option("constant", help="Learning rate after the warm-up: constant or cosine."),
     resume: bool = typer.Option(False, "--resume", help="Continue the run in --out."),
+    init: Path | None = typer.Option(
+        None, "--init", help="Start from this checkpoint's weights (fresh optimiser and step count)."
+    ),
+    train_columns: int = typer.Option(
+        0, min=0, help="Columns per view the losses use in each step, drawn at random (0: all)."
+    ),
+    feature_cache: Path | None = typer.Option(
+        None, "--feature-cache", help="Folder that keeps the frozen backbone's feature maps between runs."
+    ),
 ) -> None:
     """Train GPR-Net (also under `torchrun --nproc_per_node K -m gprcli.train ...`)."""
     from gprcli.train import TrainConfig, train
@@ -195,25 +205,32 @@ def train_command(
             raise InputError("--model must be a JSON object")
     except json.JSONDecodeError as err:
         fail(InputError(f"--model is not valid JSON: {err}"))
-    config = TrainConfig(
-        data=tuple(str(d) for d in data),
-        out=str(out),
-        val_data=tuple(str(d) for d in val_data),
-        model=overrides,
-        steps=steps,
-        batch_size=batch_size,
-        lr=lr,
-        backbone_lr=backbone_lr,
-        val_every=val_every,
-        val_pairs=val_pairs,
-        augment=not no_augment,
-        cycle=not no_cycle,
-        workers=workers,
-        threads=threads,
-        seed=seed,
-        freeze_backbone=not train_backbone,
-        warmup=warmup,
-    )
+    try:
+        config = TrainConfig(
+            data=tuple(str(d) for d in data),
+            out=str(out),
+            val_data=tuple(str(d) for d in val_data),
+            model=overrides,
+            steps=steps,
+            batch_size=batch_size,
+            lr=lr,
+            backbone_lr=backbone_lr,
+            val_every=val_every,
+            val_pairs=val_pairs,
+            augment=not no_augment,
+            cycle=not no_cycle,
+            workers=workers,
+            threads=threads,
+            seed=seed,
+            freeze_backbone=not train_backbone,
+            warmup=warmup,
+            schedule=schedule,
+            train_columns=train_columns,
+            feature_cache=str(feature_cache) if feature_cache else "",
+            init=str(init) if init else "",
+        )
+    except GprError as err:
+        fail(err)
     try:
         with progress_bar("train", steps) as advance:
             last = {"step": 0}

@@ -12,6 +12,7 @@ trained on) and ``log.jsonl`` (one line per logged step and per validation).
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import logging
 import math
@@ -41,6 +42,10 @@ from gprcli.model.losses import LossConfig, cycle_correspondence, gprnet_losses,
 log = logging.getLogger(__name__)
 
 
+SCHEDULES = ("constant", "cosine")
+MIN_LR_FRACTION = 0.02
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """Everything a training run depends on (written to ``train_config.json``; unknown keys are an error).
@@ -64,6 +69,15 @@ class TrainConfig:
             padding; there is no colour jitter.
         clip_grad: gradient norm clipping (a boundary near the horizon means a huge depth).
         warmup: steps of linear learning-rate warm-up from 0.
+        schedule: "constant" after the warm-up, or "cosine": decay to ``MIN_LR_FRACTION`` of the rate
+            at ``steps`` (a fixed-length run then ends on small steps).
+        train_columns: columns per view the losses are taken at in each step, a random subset of the N
+            GT columns (0: all N). The decoder answers any columns, so fewer per step make a step cheaper
+            while every column is still trained over the steps.
+        feature_cache: a folder that keeps the frozen backbone's feature maps across runs ("" : memory
+            only); every training panorama's maps are computed once, up front, in batches.
+        init: start from this checkpoint's weights (its model config replaces ``model``), with a fresh
+            optimiser and step count (unlike ``--resume``).
         workers: data-loading processes per training process.
         threads: torch intra-op threads (0: leave torch's default).
         seed: everything random derives from it.
@@ -86,6 +100,10 @@ class TrainConfig:
     freeze_backbone: bool = True
     clip_grad: float = 1.0
     warmup: int = 100
+    schedule: str = "constant"
+    train_columns: int = 0
+    feature_cache: str = ""
+    init: str = ""
     workers: int = 1
     threads: int = 0
     seed: int = 0
@@ -101,6 +119,18 @@ class TrainConfig:
             if key in values:
                 values[key] = tuple(str(v) for v in values[key])
         return cls(**values)
+
+    def __post_init__(self) -> None:
+        if self.schedule not in SCHEDULES:
+            raise InputError(f"train config: schedule must be one of {', '.join(SCHEDULES)}, got {self.schedule!r}")
+
+    def lr_factor(self, step: int) -> float:
+        """The learning-rate multiplier for optimiser step ``step`` (0-based)."""
+        warm = min(1.0, (step + 1) / self.warmup) if self.warmup > 0 else 1.0
+        if self.schedule == "cosine":
+            progress = min(1.0, step / max(1, self.steps))
+            warm *= MIN_LR_FRACTION + (1.0 - MIN_LR_FRACTION) * 0.5 * (1.0 + math.cos(math.pi * progress))
+        return warm
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -155,24 +185,85 @@ class PairDataset(Dataset):
 
 
 class FeatureBank:
-    """Frozen-backbone feature maps of each panorama and of its mirror image, computed once (fp16)."""
+    """Frozen-backbone feature maps of each panorama and of its mirror image, computed once (fp16).
 
-    def __init__(self, model: GPRNet, size: tuple[int, int], device: torch.device):
+    With ``cache_dir`` the maps are also kept on disk, one ``.pt`` file per panorama named by a hash of
+    the image file (path, size, mtime) and of everything that shapes the map (backbone, input size,
+    padding, a checksum of its weights), so a later run or another process reuses them and a changed image
+    or backbone gets new ones.
+    """
+
+    def __init__(self, model: GPRNet, size: tuple[int, int], device: torch.device,
+                 cache_dir: str | os.PathLike | None = None):
         self.model = model
         self.size = size
         self.device = device
+        self.cache_dir = Path(cache_dir) if cache_dir else None
         self.store: dict[str, torch.Tensor] = {}
+        with torch.no_grad():  # tells apart backbones of one architecture with other weights
+            self.fingerprint = repr(sum(float(p.double().sum()) for p in model.backbone.parameters()))
+
+    def _cache_file(self, path: Path) -> Path | None:
+        if self.cache_dir is None:
+            return None
+        stat = Path(path).stat()
+        c = self.model.config
+        key = json.dumps([str(Path(path).resolve()), stat.st_size, stat.st_mtime_ns, c.backbone, c.head_conv,
+                          c.circular_padding, self.fingerprint, list(self.size)])
+        return self.cache_dir / f"{hashlib.sha1(key.encode()).hexdigest()}.pt"
 
     @torch.no_grad()
+    def _compute(self, paths: list[Path]) -> list[torch.Tensor]:
+        images = [torch.from_numpy(read_panorama(p, self.size)).permute(2, 0, 1) for p in paths]
+        batch = torch.stack(images).to(self.device)
+        was = self.model.backbone.training
+        self.model.backbone.eval()
+        try:
+            feats = self.model.backbone(torch.cat([batch, torch.flip(batch, dims=(-1,))]))
+        finally:
+            self.model.backbone.train(was)
+        feats = feats.to(torch.float16).cpu()
+        n = len(paths)
+        return [torch.stack([feats[i], feats[n + i]]) for i in range(n)]
+
+    def _load(self, path: Path) -> bool:
+        file = self._cache_file(path)
+        if file is None or not file.exists():
+            return False
+        try:
+            self.store[str(path)] = torch.load(file, map_location="cpu")
+        except (OSError, RuntimeError, EOFError):  # a damaged file: compute it again
+            return False
+        return True
+
+    def _put(self, path: Path, maps: torch.Tensor) -> None:
+        self.store[str(path)] = maps
+        file = self._cache_file(path)
+        if file is not None:
+            file.parent.mkdir(parents=True, exist_ok=True)
+            with atomic_path(file) as tmp:
+                torch.save(maps.clone(), tmp)
+
+    def fill(self, paths: list[Path], batch_size: int = 8, progress: Callable[[int], None] | None = None
+             ) -> None:
+        """Make sure the maps of ``paths`` are in memory: load cached ones, compute the rest in batches."""
+        todo = []
+        for path in dict.fromkeys(paths):
+            if str(path) not in self.store and not self._load(path):
+                todo.append(path)
+            elif progress is not None:
+                progress(1)
+        for i in range(0, len(todo), batch_size):
+            chunk = todo[i : i + batch_size]
+            for path, maps in zip(chunk, self._compute(chunk), strict=True):
+                self._put(path, maps)
+            if progress is not None:
+                progress(len(chunk))
+
     def get(self, path: Path, mirrored: bool) -> torch.Tensor:
         key = str(path)
-        if key not in self.store:
-            image = torch.from_numpy(read_panorama(path, self.size)).permute(2, 0, 1)[None].to(self.device)
-            was = self.model.backbone.training
-            self.model.backbone.eval()
-            feats = self.model.backbone(torch.cat([image, torch.flip(image, dims=(-1,))]))
-            self.model.backbone.train(was)
-            self.store[key] = feats.to(torch.float16).cpu()
+        if key not in self.store and not self._load(path):
+            self._put(path, self._compute([path])[0])
         return self.store[key][int(mirrored)].to(self.device, torch.float32)
 
 
@@ -331,6 +422,8 @@ def train(
 
     step = 0
     best = -math.inf
+    if resume and config.init:
+        raise InputError("--init starts a new run and --resume continues one: give only one of them")
     if resume:
         last = out / "last.safetensors"
         if not last.exists():
@@ -338,6 +431,10 @@ def train(
         model, model_config, extra = load_checkpoint(last)
         step = int(extra.get("step", 0))
         best = float(extra.get("best", -math.inf))
+    elif config.init:
+        if not Path(config.init).exists():
+            raise InputError(f"--init: {config.init} does not exist")
+        model, model_config, _ = load_checkpoint(config.init)
     else:
         model_config = ModelConfig.from_dict(config.model)
         model = GPRNet(model_config)
@@ -348,11 +445,13 @@ def train(
     optimizer = make_optimizer(model, config)
     if resume and (out / "optimizer.pt").exists():
         optimizer.load_state_dict(torch.load(out / "optimizer.pt", map_location=dist.device))
-    base_lrs = [group["lr"] for group in optimizer.param_groups]
+    base_lrs = [config.lr, config.backbone_lr][: len(optimizer.param_groups)]  # (a resumed state holds scaled ones)
 
     size = (model_config.image_width, model_config.image_height)
     dataset = PairDataset(train_pairs, size, model_config.num_queries, config.augment, config.seed)
-    bank = FeatureBank(model, size, dist.device) if config.freeze_backbone else None
+    bank = FeatureBank(model, size, dist.device, config.feature_cache) if config.freeze_backbone else None
+    if bank is not None:
+        _fill_bank(bank, train_pairs, dist)
     module = LossModule(model, LossConfig(), config.cycle)
     if dist.world > 1:
         module = nn.parallel.DistributedDataParallel(
@@ -380,6 +479,7 @@ def train(
         )
     per_epoch = max(1, len(dataset) // (config.batch_size * dist.world))
     epoch = step // per_epoch
+    column_rng = torch.Generator().manual_seed(config.seed * 1000 + step)  # the same on every rank
     started = time.perf_counter()
     start_step = step
     try:
@@ -388,16 +488,18 @@ def train(
             for a, b, targets in _batches(dataset, bank, config, dist, epoch):
                 if step >= config.steps:
                     break
-                terms = module(
-                    a.to(dist.device), b.to(dist.device), targets.to(dist.device), bank is not None
-                )
+                targets = targets.to(dist.device)
+                if 0 < config.train_columns < targets.u.shape[0]:
+                    pick = torch.randperm(targets.u.shape[0], generator=column_rng)[: config.train_columns]
+                    targets = targets.columns(torch.sort(pick).values.to(dist.device))
+                terms = module(a.to(dist.device), b.to(dist.device), targets, bank is not None)
                 optimizer.zero_grad(set_to_none=True)
                 terms["total"].backward()
                 if config.clip_grad > 0:
                     nn.utils.clip_grad_norm_(model.parameters(), config.clip_grad)
-                warm = min(1.0, (step + 1) / config.warmup) if config.warmup > 0 else 1.0
+                factor = config.lr_factor(step)
                 for group, lr in zip(optimizer.param_groups, base_lrs, strict=True):
-                    group["lr"] = lr * warm
+                    group["lr"] = lr * factor
                 optimizer.step()
                 step += 1
                 if not dist.main:
@@ -437,6 +539,33 @@ def train(
             _append(log_file, {"step": step, "weight_checksums": [float(g) for g in gathered]})
         torch.distributed.destroy_process_group()
     return out / "best.safetensors"
+
+
+def _fill_bank(bank: FeatureBank, pairs: list[Pair], dist: Distributed) -> None:
+    """Compute (or load) every training panorama's feature maps before the first step, with log lines.
+
+    Under torchrun with a disk cache, rank 0 computes and the others then load its files."""
+    paths = list(dict.fromkeys(p for pair in pairs for p in (pair.a.image_path, pair.b.image_path)))
+    if dist.world > 1 and bank.cache_dir is not None:
+        if dist.main:
+            _fill_logged(bank, paths)
+        torch.distributed.barrier()
+    if not (dist.main and dist.world > 1 and bank.cache_dir is not None):
+        _fill_logged(bank, paths)
+
+
+def _fill_logged(bank: FeatureBank, paths: list[Path]) -> None:
+    done = {"n": 0, "logged": 0}
+    started = time.perf_counter()
+
+    def progress(n: int) -> None:
+        done["n"] += n
+        if done["n"] - done["logged"] >= 500 or done["n"] == len(paths):
+            done["logged"] = done["n"]
+            log.info("backbone features: %d/%d panoramas (%.0f s)", done["n"], len(paths),
+                     time.perf_counter() - started)
+
+    bank.fill(paths, progress=progress)
 
 
 def _batches(

@@ -82,3 +82,75 @@ def test_torchrun_two_gloo_processes_agree_on_the_weights(tmp_path):
     sums = next(r["weight_checksums"] for r in records if "weight_checksums" in r)
     assert len(sums) == 2 and sums[0] == sums[1]
     assert (run / "last.safetensors").exists()
+
+
+def test_feature_bank_disk_cache_is_reused_and_follows_the_image(synth_tour, tmp_path, monkeypatch):
+    import os
+    import shutil
+
+    torch.manual_seed(0)
+    model = GPRNet(ModelConfig(**TINY_MODEL)).eval()
+    pairs = find_pairs(load_tour(synth_tour))[:2]
+    paths = list(dict.fromkeys(p for pair in pairs for p in (pair.a.image_path, pair.b.image_path)))
+    cache = tmp_path / "cache"
+    first = FeatureBank(model, SIZE, torch.device("cpu"), cache)
+    first.fill(paths, batch_size=2)
+    assert len(list(cache.glob("*.pt"))) == len(paths)
+    with torch.no_grad():  # batched maps equal one-image maps
+        image = torch.from_numpy(read_panorama(paths[0], SIZE)).permute(2, 0, 1)[None]
+        torch.testing.assert_close(first.get(paths[0], False), model.backbone(image)[0], atol=1e-2, rtol=1e-2)
+
+    second = FeatureBank(model, SIZE, torch.device("cpu"), cache)
+    monkeypatch.setattr(second, "_compute", lambda chunk: pytest.fail("a cached map was computed again"))
+    second.fill(paths)
+    for path in paths:
+        for mirrored in (False, True):
+            assert torch.equal(second.get(path, mirrored), first.get(path, mirrored))
+
+    # a changed image (another file at the same path) gets a new map, not the stale one
+    copy = tmp_path / "pano.jpg"
+    shutil.copy(paths[0], copy)
+    first.get(copy, False)
+    shutil.copy(paths[1], copy)
+    os.utime(copy, ns=(1, 1))
+    third = FeatureBank(model, SIZE, torch.device("cpu"), cache)
+    torch.testing.assert_close(third.get(copy, False), first.get(paths[1], False))
+
+
+def test_learning_rate_schedule():
+    constant = TrainConfig(steps=1000, warmup=100)
+    assert constant.lr_factor(0) == pytest.approx(0.01)
+    assert constant.lr_factor(99) == 1.0 and constant.lr_factor(999) == 1.0
+    cosine = TrainConfig(steps=1000, warmup=0, schedule="cosine")
+    assert cosine.lr_factor(0) == 1.0
+    assert cosine.lr_factor(500) == pytest.approx(0.5 * (1 + 0.02))
+    assert cosine.lr_factor(1000) == pytest.approx(0.02)
+    with pytest.raises(Exception, match="schedule"):
+        TrainConfig(schedule="linear")
+
+
+def test_train_on_column_subsets_then_init_a_new_run(synth_tour, tmp_path):
+    import json
+
+    from gprcli.model.checkpoint import load_checkpoint
+    from gprcli.train import train
+
+    common = dict(data=(str(synth_tour.parent),), val_data=(str(synth_tour.parent),), batch_size=1,
+                  val_every=100, val_pairs=1, workers=0, threads=1, model=TINY_MODEL)
+    first = TrainConfig(out=str(tmp_path / "a"), steps=3, train_columns=8, schedule="cosine",
+                        feature_cache=str(tmp_path / "cache"), **common)
+    train(first)
+    assert list((tmp_path / "cache").glob("*.pt"))
+    records = [json.loads(x) for x in (tmp_path / "a" / "log.jsonl").read_text().splitlines()]
+    assert {"match", "correspondence", "depth_floor"} <= set(records[0])
+
+    second = TrainConfig(out=str(tmp_path / "b"), steps=1, init=str(tmp_path / "a" / "last.safetensors"),
+                         lr=0.0, warmup=0, **common)
+    train(second)
+    a, _, extra_a = load_checkpoint(tmp_path / "a" / "last.safetensors")
+    b, _, extra_b = load_checkpoint(tmp_path / "b" / "last.safetensors")
+    assert extra_a["step"] == 3 and extra_b["step"] == 1  # a new run: its own step count
+    for (name, pa), pb in zip(a.state_dict().items(), b.state_dict().values(), strict=True):
+        torch.testing.assert_close(pa, pb, msg=name)  # lr 0: the initial weights are kept
+    with pytest.raises(Exception, match="only one"):
+        train(second, resume=True)

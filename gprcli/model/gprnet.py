@@ -269,6 +269,7 @@ class QueryOutputs:
     correspondence: torch.Tensor
     correspondence_vec: torch.Tensor  # (B, M, 2) raw (cos, sin) of 2 pi correspondence, not normalised
     covisibility_logit: torch.Tensor
+    match_logits: torch.Tensor | None = None  # (B, M, w) matching head: scores of the other view's columns
 
 
 @dataclass(frozen=True)
@@ -286,6 +287,8 @@ class PredictionTensors:
         floor_depth: (B, 2, N) horizon depth from the floor boundary (camera-height units).
         ceiling_depth: (B, 2, N) horizon depth from the ceiling boundary at the predicted ceiling height.
         correspondence_vec: (B, 2, N, 2) the raw (cos, sin) head output behind ``correspondence``.
+        match_logits: (B, 2, N, w) with the matching head: the scores of the other view's w token
+            columns, at ``match_u`` (w,); None with the regression head.
     """
 
     u: torch.Tensor
@@ -297,6 +300,8 @@ class PredictionTensors:
     floor_depth: torch.Tensor
     ceiling_depth: torch.Tensor
     correspondence_vec: torch.Tensor
+    match_logits: torch.Tensor | None = None
+    match_u: torch.Tensor | None = None
 
     @property
     def covisibility(self) -> torch.Tensor:
@@ -457,9 +462,10 @@ class GPRNet(nn.Module):
             vec = self.correspondence_head(tgt)
             corr = equirect.wrap_u(torch.atan2(vec[..., 1], vec[..., 0]) / (2.0 * math.pi))
         else:
-            vec, corr = self._match(memory, tgt, view_t)
+            vec, corr, logits = self._match(memory, tgt, view_t)
         return QueryOutputs(ceiling_v=-boundary[..., 0], floor_v=boundary[..., 1], correspondence=corr,
-                            correspondence_vec=vec, covisibility_logit=self.covisibility_head(tgt)[..., 0])
+                            correspondence_vec=vec, covisibility_logit=self.covisibility_head(tgt)[..., 0],
+                            match_logits=None if self.correspondence_head is not None else logits)
 
     def _own_columns(self, memory: Memory, query_u: torch.Tensor, view: torch.Tensor) -> torch.Tensor:
         """(B, M, h d) the encoded token column of each query's own view at u, linearly interpolated
@@ -480,9 +486,17 @@ class GPRNet(nn.Module):
 
         return take(j0) * (1 - frac) + take(j1) * frac
 
-    def _match(self, memory: Memory, tgt: torch.Tensor, view: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def match_u(self, width: int) -> torch.Tensor:
+        """(w,) u of the token columns the matching head scores."""
+        bb = self.backbone
+        return grid_coordinates(width, bb.feature_offset_px, bb.stride, self.config.image_width).to(
+            self.query_u.device)
+
+    def _match(self, memory: Memory, tgt: torch.Tensor, view: torch.Tensor
+               ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Correspondence by matching: (B, M, d) decoded queries of views ``view`` (B, M) against the token
-        columns of the other view -> ((B, M, 2) expected (cos, sin), (B, M) u in the other view)."""
+        columns of the other view -> ((B, M, 2) expected (cos, sin), (B, M) u in the other view,
+        (B, M, w) column scores)."""
         batch, _, d = tgt.shape
         h, w = memory.height, memory.width
         columns = memory.tokens.reshape(batch, 2, h, w, d).mean(dim=2)  # (B, 2, w, d) per-column features
@@ -490,14 +504,14 @@ class GPRNet(nn.Module):
         query = self.match_query(tgt)
         scores = torch.einsum("bmd,bvwd->bmvw", query, keys) / math.sqrt(d)  # (B, M, 2, w)
         other = (1 - view)[..., None, None].expand(-1, -1, 1, w)
-        prob = torch.softmax(torch.gather(scores, 2, other)[:, :, 0], dim=-1)  # (B, M, w)
-        bb = self.backbone
-        col_u = grid_coordinates(w, bb.feature_offset_px, bb.stride, self.config.image_width).to(tgt)
+        logits = torch.gather(scores, 2, other)[:, :, 0]  # (B, M, w)
+        prob = torch.softmax(logits, dim=-1)
+        col_u = self.match_u(w).to(tgt)
         angle = 2.0 * math.pi * col_u
         vec = torch.stack([(prob * torch.cos(angle)).sum(-1), (prob * torch.sin(angle)).sum(-1)], dim=-1)
         coarse = torch.atan2(vec[..., 1], vec[..., 0]) / (2.0 * math.pi)
         offset = torch.tanh(self.match_offset(tgt)[..., 0]) / w
-        return vec, equirect.wrap_u(coarse + offset)
+        return vec, equirect.wrap_u(coarse + offset), logits
 
     def decode_columns(self, memory: Memory, query_u: torch.Tensor | None = None) -> PredictionTensors:
         """Query the same columns (default: the N column centres) in both views -> PredictionTensors."""
@@ -517,7 +531,9 @@ class GPRNet(nn.Module):
             covisibility_logit=split(out.covisibility_logit), ceiling_height=height,
             floor_depth=equirect.boundary_v_to_depth(floor_v, 1.0),
             ceiling_depth=equirect.boundary_v_to_depth(ceiling_v, (height - 1.0)[..., None]),
-            correspondence_vec=split(out.correspondence_vec))
+            correspondence_vec=split(out.correspondence_vec),
+            match_logits=None if out.match_logits is None else split(out.match_logits),
+            match_u=None if out.match_logits is None else self.match_u(memory.width))
 
     def forward(self, image_a: torch.Tensor, image_b: torch.Tensor,
                 query_u: torch.Tensor | None = None) -> PredictionTensors:

@@ -15,8 +15,14 @@ Terms (each a mean over pairs, views and columns; the dict also holds ``total``)
   u'_i *of view B*; its predicted correspondence back into A must be u_i (cyclic L1, on A's covisible
   columns). ``cycle_b`` is the same from B's side. This needs the decoder to accept arbitrary columns,
   which it does (no query self-attention); weight lambda.
+- ``match`` (ours, with the matching correspondence head): cross-entropy of the head's scores over the
+  other view's w token columns against the GT correspondence as a soft label (linear interpolation
+  between the two nearest columns), on GT-covisible columns; weight ``match_weight``. The cyclic L1 on
+  the soft-argmax gets almost no gradient while the score distribution is flat (its mean direction is
+  then near zero); the cross-entropy gets its full gradient from the first step.
 
-Total = depth_floor + depth_ceiling + lambda (correspondence + cycle_a + cycle_b) + alpha covisibility.
+Total = depth_floor + depth_ceiling + lambda (correspondence + cycle_a + cycle_b) + alpha covisibility
++ match_weight match.
 """
 
 from __future__ import annotations
@@ -44,6 +50,7 @@ class LossConfig:
     correspondence_weight: float = 1.0
     cycle_weight: float = 1.0
     covisibility_weight: float = 0.1
+    match_weight: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -67,6 +74,12 @@ class Targets:
 
     def to(self, device: torch.device | str, dtype: torch.dtype = torch.float32) -> Targets:
         return Targets(**{k: getattr(self, k).to(device, dtype) for k in self.__dataclass_fields__})
+
+    def columns(self, index: torch.Tensor) -> Targets:
+        """The targets at a subset of the columns: ``u[index]`` and every (B, 2, N) field's ``[..., index]``."""
+        return Targets(u=self.u[index], ceiling_v=self.ceiling_v[..., index], floor_v=self.floor_v[..., index],
+                       correspondence=self.correspondence[..., index],
+                       covisibility=self.covisibility[..., index], ceiling_height=self.ceiling_height)
 
     @property
     def floor_depth(self) -> torch.Tensor:
@@ -143,6 +156,17 @@ def correspondence_loss(correspondence: torch.Tensor, targets: Targets) -> torch
     return cyclic_l1(correspondence, targets.correspondence, targets.covisibility >= COVISIBLE)
 
 
+def match_loss(logits: torch.Tensor, match_u: torch.Tensor, targets: Targets) -> torch.Tensor:
+    """Cross-entropy of matching scores (B, 2, N, w) over the other view's token columns at ``match_u`` (w,)
+    (equally spaced) against the GT correspondence as a soft label, on GT-covisible columns."""
+    w = match_u.shape[0]
+    dist = torch.abs(equirect.cyclic_u_difference(targets.correspondence[..., None], match_u.to(logits)))
+    label = torch.clamp(1.0 - dist * w, min=0.0)  # (B, 2, N, w), sums to 1 over the columns
+    ce = -(label * torch.log_softmax(logits, dim=-1)).sum(-1)
+    mask = (targets.covisibility >= COVISIBLE).to(ce.dtype)
+    return (ce * mask).sum() / mask.sum().clamp(min=1.0)
+
+
 def cycle_losses(cycle_back: torch.Tensor, targets: Targets) -> dict[str, torch.Tensor]:
     """Cycle terms from ``cycle_back`` (B, 2, N): for view k's column i, the correspondence predicted back
     into view k when the other view is queried at the GT correspondence (see :func:`cycle_correspondence`).
@@ -192,6 +216,9 @@ def gprnet_losses(pred: PredictionTensors, targets: Targets, cycle_back: torch.T
     terms = depth_losses(pred.ceiling_v, pred.floor_v, targets)
     terms["covisibility"] = covisibility_loss(pred.covisibility_logit, targets)
     terms["correspondence"] = correspondence_loss(pred.correspondence, targets)
+    use_match = pred.match_logits is not None and config.match_weight > 0
+    if use_match:
+        terms["match"] = match_loss(pred.match_logits, pred.match_u, targets)
     if cycle_back is not None:
         terms.update(cycle_losses(cycle_back, targets))
     total = config.depth_weight * (terms["depth_floor"] + terms["depth_ceiling"])
@@ -199,6 +226,8 @@ def gprnet_losses(pred: PredictionTensors, targets: Targets, cycle_back: torch.T
     total = total + config.correspondence_weight * terms["correspondence"]
     if cycle_back is not None:
         total = total + config.cycle_weight * (terms["cycle_a"] + terms["cycle_b"])
+    if use_match:
+        total = total + config.match_weight * terms["match"]
     terms["total"] = total
     return terms
 

@@ -223,3 +223,47 @@ def test_overfits_one_synthetic_pair(one_thread):
         sched.step()
         history.append(float(terms["total"].detach()))
     assert history[-1] < history[0] / 10, (history[0], history[-1])
+
+
+def test_match_loss_uses_a_soft_label_between_the_two_nearest_columns():
+    from gprcli.model.losses import match_loss
+
+    w, n = 8, 3
+    match_u = (torch.arange(w) + 0.5) / w
+    # GT correspondences: on column 2's centre, half-way between 5 and 6, and across the seam (7 and 0)
+    corr = torch.tensor([2.5 / w, 6.0 / w, 0.0]).reshape(1, 1, n).expand(1, 2, n)
+    t = Targets(u=(torch.arange(n) + 0.5) / n, ceiling_v=-torch.full((1, 2, n), 0.3),
+                floor_v=torch.full((1, 2, n), 0.3), correspondence=corr.clone(),
+                covisibility=torch.ones(1, 2, n), ceiling_height=torch.full((1, 2), 2.0))
+    label = torch.zeros(n, w)
+    label[0, 2] = 1.0
+    label[1, 5] = label[1, 6] = 0.5
+    label[2, 7] = label[2, 0] = 0.5
+    exact = torch.log(label.clamp(min=1e-12)).reshape(1, 1, n, w).expand(1, 2, n, w)
+    entropy = float(-(label * torch.log(label.clamp(min=1e-12))).sum(-1).mean())
+    assert float(match_loss(exact, match_u, t)) == pytest.approx(entropy, abs=1e-5)  # the minimum
+    shifted = torch.roll(exact, 1, dims=-1)
+    assert float(match_loss(shifted, match_u, t)) > entropy + 1.0
+    # columns that are not covisible do not count: only column 0's cross-entropy remains
+    t_hidden = Targets(**{**t.__dict__, "covisibility": torch.tensor([1.0, 0.0, 0.0]).expand(1, 2, n)})
+    only_first = float(-(label[0] * torch.log_softmax(shifted[0, 0, 0], dim=-1)).sum())
+    assert float(match_loss(shifted, match_u, t_hidden)) == pytest.approx(only_first, abs=1e-5)
+
+
+def test_matching_head_trains_the_match_term(targets):
+    model = GPRNet(ModelConfig(**TINY)).train()
+    memory = model.encode(torch.rand(2, 3, 64, 128), torch.rand(2, 3, 64, 128))
+    pred = model.decode_columns(memory, targets.u)
+    assert pred.match_logits.shape == (2, 2, 32, 4) and pred.match_u.shape == (4,)
+    terms = gprnet_losses(pred, targets)
+    terms["match"].backward()
+    assert model.match_query.weight.grad.abs().sum() > 0 and model.match_key.weight.grad.abs().sum() > 0
+
+
+def test_targets_at_a_subset_of_columns(targets):
+    index = torch.tensor([0, 5, 31])
+    sub = targets.columns(index)
+    torch.testing.assert_close(sub.u, targets.u[index])
+    torch.testing.assert_close(sub.floor_v, targets.floor_v[..., index])
+    torch.testing.assert_close(sub.correspondence, targets.correspondence[..., index])
+    torch.testing.assert_close(sub.ceiling_height, targets.ceiling_height)

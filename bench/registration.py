@@ -1,6 +1,6 @@
 """Benchmark: registration methods side by side on the same pairs, through the same metrics.
 
-``python bench/registration.py --data ROOT [--data ROOT ...] [--methods oracle,gprnet,sift] [--limit N]``
+``python bench/registration.py --data ROOT [--data ROOT ...] [--methods oracle,gprnet,sift,auto] [--limit N]``
 prints, per data set, R-mAA@5/10, T-mAA@5/10, median rotation and translation-direction errors, the
 failure rate and seconds per pair. The network is loaded once and shared (sift uses its layouts for
 the translation's length and the fused plan).
@@ -27,10 +27,10 @@ def main() -> None:
     args = parser.parse_args()
     logging.basicConfig(level=logging.ERROR)
     methods = args.methods.split(",")
-    shared = Estimator("gprnet", args.weights) if {"gprnet", "sift"} & set(methods) else None
+    shared = Estimator("gprnet", args.weights) if {"gprnet", "sift", "auto"} & set(methods) else None
     estimators = {"gprnet": shared}
-    if "sift" in methods:
-        estimators["sift"] = Estimator("sift", args.weights, model=shared.model)
+    for method in {"sift", "auto"} & set(methods):
+        estimators[method] = Estimator(method, args.weights, model=shared.model)
     header = f"{'data':28s} {'method':7s} {'R@5':>6s} {'R@10':>6s} {'T@5':>6s} {'T@10':>6s} " \
              f"{'rot med':>8s} {'dir med':>8s} {'IoU2D':>6s} {'failed':>8s} {'s/pair':>7s}"
     print("python bench/registration.py " + " ".join(f"--data {d}" for d in args.data) + f" --methods {args.methods}"

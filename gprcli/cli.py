@@ -98,7 +98,7 @@ def _layout_config(layout: str) -> LayoutConfig:
 def eval_command(
     zind: Path = typer.Option(..., "--zind", help="ZInD root: one tour folder or a folder of tours."),
     method: str = typer.Option(
-        "gprnet", help="gprnet, sift or oracle (ground-truth targets through the same chain)."
+        "gprnet", help="gprnet, sift, auto or oracle (ground-truth targets through the same chain)."
     ),
     split: str | None = typer.Option(None, help="train, val or test (needs zind_partition.json)."),
     limit: int | None = typer.Option(None, min=1, help="Evaluate at most this many pairs."),
@@ -287,7 +287,7 @@ def register_command(
     a: Path = typer.Argument(..., help="Panorama A (the reference frame)."),
     b: Path = typer.Argument(..., help="Panorama B."),
     output: Path | None = typer.Option(None, "-o", "--output", help="Write the pose JSON here."),
-    method: str = typer.Option("gprnet", help="gprnet or sift."),
+    method: str = typer.Option("gprnet", help="gprnet, sift or auto (the better-supported of the two)."),
     weights: Path | None = typer.Option(None, help="Checkpoint (default: the shipped weights)."),
     camera_height: float = typer.Option(1.6, "--camera-height", min=0.01, help="Camera height in metres."),
     layout: str = typer.Option(DEFAULT_LAYOUT, help="Per-view polygon: raw or manhattan."),
@@ -338,7 +338,7 @@ def reconstruct_command(
         ..., help="Two or more panoramas of one room; the first is the reference."
     ),
     output: Path = typer.Option(..., "-o", "--output", help="Mesh file: .obj, .glb or .ply."),
-    method: str = typer.Option("gprnet", help="gprnet or sift."),
+    method: str = typer.Option("gprnet", help="gprnet, sift or auto (the better-supported of the two)."),
     weights: Path | None = typer.Option(None, help="Checkpoint (default: the shipped weights)."),
     camera_height: float | None = typer.Option(
         None,

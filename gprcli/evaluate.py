@@ -37,12 +37,12 @@ from gprcli.metrics import (
     translation_error,
     translation_error_deg,
 )
-from gprcli.pipeline import Estimator, PairEstimate, estimate_from_prediction
+from gprcli.pipeline import FEATURE_METHODS, Estimator, PairEstimate, estimate_from_prediction
 from gprcli.registration import RansacConfig
 
 log = logging.getLogger(__name__)
 
-EVAL_METHODS = ("gprnet", "sift", "oracle")
+EVAL_METHODS = ("gprnet", "sift", "auto", "oracle")
 DEPTH_MAP_WIDTH = 512
 
 
@@ -102,7 +102,7 @@ def evaluate(
 
     Args:
         pairs: ZInD pairs (images are needed except for ``oracle``).
-        method: "gprnet", "sift" or "oracle".
+        method: "gprnet", "sift", "auto" or "oracle".
         columns: columns of the oracle's GT targets (the network has its own).
         progress: optional callable(advance) called once per pair.
         estimator: reuse an already loaded estimator (e.g. a model being trained).
@@ -126,7 +126,7 @@ def evaluate(
                 if pair.a.image_path is None or pair.b.image_path is None:
                     raise InputError(f"{pair.key}: images missing")
                 image_a, image_b = estimator.read(pair.a.image_path), estimator.read(pair.b.image_path)
-                full = method == "sift"
+                full = method in FEATURE_METHODS
                 estimate = estimator.estimate(
                     image_a,
                     image_b,

@@ -4,6 +4,10 @@ Methods that register a pair:
 - ``gprnet``: the network predicts boundaries, correspondence and covisibility; RANSAC gives the pose.
 - ``sift``: the network's boundaries give the layouts; SIFT bearings give the pose (:mod:`gprcli.sift`),
   the layouts give the translation's length.
+- ``auto``: both of the above, and the pose under which more of the two layouts' co-visible boundary
+  points land on each other's outline (:func:`~gprcli.registration.layout_agreement`) wins; the network
+  where it alone registers, SIFT where it alone does (textured real rooms favour SIFT, plain synthetic
+  walls the network).
 - ``oracle`` (evaluation only): ground-truth per-column targets fed through the same code as a model's.
 """
 
@@ -23,14 +27,15 @@ from gprcli.fusion import FloorPlan, fuse
 from gprcli.geometry.pose import Pose
 from gprcli.image import read_panorama, resize_panorama
 from gprcli.layout import Layout, LayoutConfig, layout_from_boundaries
-from gprcli.registration import RansacConfig, Registration, register_prediction
+from gprcli.registration import RansacConfig, Registration, layout_agreement, register_prediction
 from gprcli.types import Prediction
 
 log = logging.getLogger(__name__)
 
 WEIGHTS_DIR = Path(__file__).parent / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "gprnet-lite0.safetensors"
-METHODS = ("gprnet", "sift")
+METHODS = ("gprnet", "sift", "auto")
+FEATURE_METHODS = ("sift", "auto")  # methods that also read the images at 1024x512
 
 
 @dataclass(frozen=True)
@@ -65,11 +70,31 @@ def estimate_from_prediction(
     return PairEstimate(layout_a, layout_b, prediction, registration)
 
 
+def choose_registration(network: PairEstimate, sift: Registration, config: RansacConfig) -> Registration:
+    """The ``auto`` method's pick between the network's registration and SIFT's (see the module docstring).
+
+    The result has method "auto"; ``extra`` says which was chosen and each candidate's agreement."""
+    candidates = {"gprnet": network.registration, "sift": sift}
+    agreement = {
+        name: layout_agreement(reg.a_from_b, network.layout_a, network.layout_b, network.prediction, config)
+        if reg.ok and reg.extra.get("translation_scale_known", True) else None
+        for name, reg in candidates.items()
+    }
+    scored = [name for name in candidates if agreement[name] is not None]
+    if not scored:
+        reasons = "; ".join(f"{name}: {reg.reason or 'translation length unknown'}" for name, reg in candidates.items())
+        return Registration.failed(f"neither method registered the pair ({reasons})", "auto",
+                                   network.registration.correspondences, agreement=agreement)
+    chosen = max(scored, key=lambda name: agreement[name])
+    reg = candidates[chosen]
+    return dataclasses.replace(reg, method="auto", extra={**reg.extra, "chosen": chosen, "agreement": agreement})
+
+
 class Estimator:
     """Registers pairs of panorama images with one method; loads the network once, lazily.
 
     Args:
-        method: "gprnet" or "sift".
+        method: "gprnet", "sift" or "auto".
         weights: checkpoint file; default the weights shipped in the package.
         layout_config, ransac_config: post-processing settings.
         model: an already built network to use instead of loading ``weights``.
@@ -125,12 +150,13 @@ class Estimator:
     def estimate(self, image_a: np.ndarray, image_b: np.ndarray, full_a=None, full_b=None) -> PairEstimate:
         """Register B to A. ``full_a``/``full_b`` are the images at full size for feature methods."""
         prediction = self.predict(image_a, image_b)
+        network = estimate_from_prediction(prediction, self.layout_config, self.ransac_config, "gprnet")
         if self.method == "gprnet":
-            return estimate_from_prediction(prediction, self.layout_config, self.ransac_config, "gprnet")
+            return network
         from gprcli.sift import register_sift
 
-        layout_a, layout_b = layouts_from_prediction(prediction, self.layout_config)
-        registration = register_sift(
+        layout_a, layout_b = network.layout_a, network.layout_b
+        sift = register_sift(
             full_a if full_a is not None else image_a,
             full_b if full_b is not None else image_b,
             depth_a=layout_a.depth,
@@ -138,7 +164,9 @@ class Estimator:
             u_grid=prediction.u,
             seed=self.ransac_config.seed,
         )
-        return PairEstimate(layout_a, layout_b, prediction, registration)
+        if self.method == "sift":
+            return PairEstimate(layout_a, layout_b, prediction, sift)
+        return PairEstimate(layout_a, layout_b, prediction, choose_registration(network, sift, self.ransac_config))
 
 
 @dataclass(frozen=True)
@@ -245,7 +273,7 @@ def read_inputs(
     :class:`InputError` naming it before any work is done."""
     originals = [read_panorama(p) for p in paths]  # every file checked before the model loads
     images = [resize_panorama(im, estimator.input_size) for im in originals]
-    full = [resize_panorama(im, (1024, 512)) for im in originals] if estimator.method == "sift" else None
+    full = [resize_panorama(im, (1024, 512)) for im in originals] if estimator.method in FEATURE_METHODS else None
     for i in range(len(images)):
         for j in range(i + 1, len(images)):
             if _same_image(images[i], images[j]):

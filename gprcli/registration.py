@@ -6,6 +6,7 @@ views -> RANSAC over a 2-point minimal solver for the 3-DoF rigid transform -> l
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -95,21 +96,30 @@ class RansacConfig:
     Attributes:
         hypotheses: number of 2-point samples, all scored at once.
         threshold: inlier threshold on the residual divided by the point's scale (its distance from
-            camera A, at least ``min_scale``): boundary errors grow with distance.
+            camera A, at least ``min_scale``): boundary errors grow with distance. 0.3 was the best of
+            0.06-0.4 on 100 synthetic validation pairs (seed 8000) with the shipped network, whose
+            points are off by several per cent of their distance; exact input fits at any threshold.
         min_scale: camera heights; distances below it count as this.
         min_inliers: fewer inliers than this fails the registration.
         min_spread: the inliers must spread at least this far (camera heights, standard deviation) across
             their principal direction; points on one line leave the translation along it unconstrained.
         refits: rounds of inlier re-selection and least-squares refit.
+        refine_iterations: Gauss-Newton steps of :func:`refine_pose` after RANSAC (0: off).
+        refine_threshold: its outlier threshold (point-to-outline distance over distance from A).
+        refine_cost_ratio: the refined pose is kept only if its squared error on RANSAC's inliers is at
+            most this multiple of RANSAC's pose's (so exact correspondences keep their exact pose).
         seed: random seed (results are deterministic).
     """
 
     hypotheses: int = 512
-    threshold: float = 0.06
+    threshold: float = 0.3
     min_scale: float = 0.5
     min_inliers: int = 6
     min_spread: float = 0.05
     refits: int = 3
+    refine_iterations: int = 10
+    refine_threshold: float = 0.2
+    refine_cost_ratio: float = 5.0
     seed: int = 0
 
 
@@ -161,10 +171,18 @@ def ransac_rigid(
     inlier = norm_res[best] < config.threshold
 
     pose = None
+    res = norm_res[best]
+
+    def robust_fit() -> Pose:
+        # Cauchy weights at 1.5x the median inlier residual: exact matches keep a loose threshold's few
+        # stragglers from pulling the fit, noisy ones are weighted by how well they fit.
+        sigma = max(1.5 * float(np.median(res[inlier])), 1e-9)
+        return fit_rigid(points_a[inlier], points_b[inlier], w[inlier] / (1.0 + (res[inlier] / sigma) ** 2))
+
     for _ in range(config.refits):
         if inlier.sum() < 2:
             break
-        pose = fit_rigid(points_a[inlier], points_b[inlier], w[inlier])
+        pose = robust_fit()
         res = np.linalg.norm(pose.apply(points_b) - points_a, axis=1) / scale
         inlier = res < config.threshold
     n_in = int(inlier.sum())
@@ -183,7 +201,7 @@ def ransac_rigid(
             method,
             m,
         )
-    pose = fit_rigid(points_a[inlier], points_b[inlier], w[inlier])
+    pose = robust_fit()
     return Registration(
         "ok",
         pose,
@@ -193,6 +211,110 @@ def ransac_rigid(
         confidence_score(n_in, m, w[inlier]),
         method,
     )
+
+
+def fit_cost(pose: Pose, points_a: np.ndarray, points_b: np.ndarray, weights: np.ndarray,
+             config: RansacConfig) -> float:
+    """How well a pose explains matches: sum of w min(r / scale, threshold)^2 over the matches it is
+    tested on (pass a registration's inliers)."""
+    scale = np.maximum(np.linalg.norm(points_a, axis=1), config.min_scale)
+    res = np.linalg.norm(pose.apply(points_b) - points_a, axis=1) / scale
+    return float((np.minimum(res, config.threshold) ** 2 * weights).sum())
+
+
+def nearest_on_polygon(points: np.ndarray, polygon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For (M, 2) points, the nearest point on a polygon's boundary and that edge's unit normal."""
+    start = polygon
+    edge = np.roll(polygon, -1, axis=0) - polygon
+    length2 = np.maximum((edge**2).sum(1), 1e-12)
+    rel = points[:, None, :] - start[None]  # (M, K, 2)
+    t = np.clip((rel * edge[None]).sum(-1) / length2[None], 0.0, 1.0)
+    foot = start[None] + t[..., None] * edge[None]
+    nearest = np.argmin(((points[:, None, :] - foot) ** 2).sum(-1), axis=1)
+    rows = np.arange(len(points))
+    normal = np.stack([-edge[:, 1], edge[:, 0]], -1) / np.sqrt(length2)[:, None]
+    return foot[rows, nearest], normal[nearest]
+
+
+def outline_residuals(
+    theta_deg: float,
+    t: np.ndarray,
+    layout_a: Layout,
+    layout_b: Layout,
+    prediction: Prediction,
+    config: RansacConfig,
+    min_covisibility: float = 0.5,
+) -> tuple[np.ndarray, np.ndarray]:
+    """How far each view's co-visible boundary points land from the other view's outline under a pose.
+
+    B's points go into A's frame and are measured against A's outline, A's into B's against B's; each
+    signed point-to-edge distance is divided by the point's distance from its own camera (at least
+    ``min_scale``; boundary errors grow with it). Returns residuals (M,) and their Jacobian (M, 3) in
+    (theta radians, tx, tz).
+    """
+    points_b = layout_b.points[prediction.covisibility[1] >= min_covisibility]
+    points_a = layout_a.points[prediction.covisibility[0] >= min_covisibility]
+    scale = np.maximum(np.linalg.norm(np.concatenate([points_b, points_a]), axis=1), config.min_scale)
+    forward = Pose(theta_deg, tuple(t))
+    q = forward.apply(points_b)  # B's points in A's frame: R p_b + t
+    foot, normal = nearest_on_polygon(q, layout_a.raw_polygon)
+    r_b = ((q - foot) * normal).sum(1)
+    rel = q - np.asarray(t)  # R p_b, whose derivative in theta is (z, -x)
+    j_b = np.stack([normal[:, 0] * rel[:, 1] - normal[:, 1] * rel[:, 0], normal[:, 0], normal[:, 1]], -1)
+    p = forward.inverse().apply(points_a)  # A's points in B's frame: R(-theta) (p_a - t)
+    foot, normal = nearest_on_polygon(p, layout_b.raw_polygon)
+    r_a = ((p - foot) * normal).sum(1)
+    c, s = math.cos(math.radians(theta_deg)), math.sin(math.radians(theta_deg))
+    # d p / d t = -R(-theta), whose rows are (c, -s) and (s, c) for (x, z); d p / d theta = (-z, x) of p
+    n_rt = -np.stack([normal[:, 0] * c + normal[:, 1] * s, -normal[:, 0] * s + normal[:, 1] * c], -1)
+    j_a = np.concatenate([(-normal[:, 0] * p[:, 1] + normal[:, 1] * p[:, 0])[:, None], n_rt], -1)
+    return np.concatenate([r_b, r_a]) / scale, np.concatenate([j_b, j_a]) / scale[:, None]
+
+
+def layout_agreement(pose: Pose, layout_a: Layout, layout_b: Layout, prediction: Prediction,
+                     config: RansacConfig = RansacConfig()) -> float:
+    """Fraction of both views' co-visible boundary points that land within ``refine_threshold`` of the
+    other view's outline under ``pose`` (0 when there are none): a score for a pose from any method."""
+    r, _ = outline_residuals(pose.rotation_deg, pose.t, layout_a, layout_b, prediction, config)
+    return float(np.mean(np.abs(r) < config.refine_threshold)) if len(r) else 0.0
+
+
+def refine_pose(
+    pose: Pose,
+    layout_a: Layout,
+    layout_b: Layout,
+    prediction: Prediction,
+    config: RansacConfig,
+) -> tuple[Pose, bool]:
+    """Refine a pose by aligning each view's co-visible boundary points with the other view's outline.
+
+    RANSAC's pose rests on the predicted correspondences; the layouts themselves say more about the
+    pose: every co-visible boundary point of B must land on A's outline, and every one of A's on B's.
+    Gauss-Newton on :func:`outline_residuals`; points farther off than ``refine_threshold`` are outliers.
+    The refined pose is kept if at least as many points fit it as fitted the original.
+    Returns (pose, whether it was refined).
+    """
+    if config.refine_iterations <= 0:
+        return pose, False
+    theta, t = pose.rotation_deg, pose.t.copy()
+    r, _ = outline_residuals(theta, t, layout_a, layout_b, prediction, config)
+    if len(r) < config.min_inliers:
+        return pose, False
+    start_inliers = int((np.abs(r) < config.refine_threshold).sum())
+    for _ in range(config.refine_iterations):
+        r, jac = outline_residuals(theta, t, layout_a, layout_b, prediction, config)
+        inlier = np.abs(r) < config.refine_threshold
+        if inlier.sum() < 3:
+            return pose, False
+        step = np.linalg.lstsq(jac[inlier], -r[inlier], rcond=None)[0]
+        theta += math.degrees(step[0])
+        t = t + step[1:]
+        if abs(step[0]) < 1e-7 and np.abs(step[1:]).max() < 1e-7:
+            break
+    r, _ = outline_residuals(theta, t, layout_a, layout_b, prediction, config)
+    if int((np.abs(r) < config.refine_threshold).sum()) < start_inliers:
+        return pose, False
+    return Pose(theta, tuple(t)), True
 
 
 def confidence_score(inliers: int, candidates: int, inlier_weights: np.ndarray) -> float:
@@ -293,7 +415,17 @@ def register_prediction(
     points_a, points_b, weights = match_points(layout_a, layout_b, prediction)
     if len(points_a) == 0:
         return Registration.failed("no column is predicted co-visible in the two views", method, 0)
-    return ransac_rigid(points_a, points_b, weights, config, method)
+    reg = ransac_rigid(points_a, points_b, weights, config, method)
+    if not reg.ok:
+        return reg
+    pose, refined = refine_pose(reg.a_from_b, layout_a, layout_b, prediction, config)
+    if refined:  # the refined pose must still explain RANSAC's inliers about as well
+        scale = np.maximum(np.linalg.norm(points_a, axis=1), config.min_scale)
+        res = np.linalg.norm(reg.a_from_b.apply(points_b) - points_a, axis=1) / scale
+        keep = res < config.threshold
+        args = (points_a[keep], points_b[keep], weights[keep], config)
+        refined = fit_cost(pose, *args) <= config.refine_cost_ratio * fit_cost(reg.a_from_b, *args)
+    return dataclasses.replace(reg, a_from_b=pose if refined else reg.a_from_b, extra={**reg.extra, "refined": refined})
 
 
 __all__ = [
@@ -302,6 +434,11 @@ __all__ = [
     "fit_rigid",
     "ransac_rigid",
     "confidence_score",
+    "refine_pose",
+    "fit_cost",
+    "outline_residuals",
+    "layout_agreement",
+    "nearest_on_polygon",
     "sample_cyclic",
     "sample_depth",
     "match_points",

@@ -28,7 +28,7 @@ def pair(synth_tour):
 @pytest.fixture()
 def oracle_predict(monkeypatch, pair):
     """The network replaced by the GT targets of the synthetic pair (images A, B in that order)."""
-    target = pair_targets(pair, 32)
+    target = pair_targets(pair, 256)  # the shipped network's column count
 
     def predict(self, image_a, image_b):
         return target
@@ -196,3 +196,14 @@ def test_train_two_steps_then_resume(synth_tour, tmp_path):
     from gprcli.model.checkpoint import read_checkpoint
 
     assert read_checkpoint(run / "last.safetensors")[2]["step"] == 3
+
+
+def test_register_auto_picks_a_method_and_says_which(pair, tiny_weights, oracle_predict, tmp_path):
+    out = tmp_path / "pose.json"
+    result = invoke("register", pair.a.image_path, pair.b.image_path, "-o", out, "--weights", tiny_weights,
+                    "--method", "auto")
+    assert result.exit_code == 0, result.output
+    doc = json.loads(out.read_text())
+    assert doc["method"] == "auto" and doc["chosen_method"] in ("gprnet", "sift")
+    rot = doc["a_from_b"]["rotation_deg"]
+    assert abs((rot - pair.a_from_b.rotation_deg + 180) % 360 - 180) < 1.0

@@ -7,7 +7,7 @@ from gprcli.geometry import equirect as eq
 from gprcli.geometry.polygon import horizon_depth
 from gprcli.geometry.pose import Pose
 from gprcli.layout import layout_from_boundaries
-from gprcli.registration import fit_rigid, ransac_rigid, register_prediction, sample_cyclic
+from gprcli.registration import RansacConfig, fit_rigid, ransac_rigid, register_prediction, sample_cyclic
 from gprcli.types import Prediction
 from tests.helpers import boundaries, room
 
@@ -44,13 +44,17 @@ def pose_error(pose, gt):
 @pytest.mark.parametrize("name", ["convex", "L", "T"])
 def test_exact_pose_from_noiseless_correspondences(name):
     layout_a, layout_b, pred = two_views(name)
-    result = register_prediction(layout_a, layout_b, pred)
+    result = register_prediction(layout_a, layout_b, pred, RansacConfig(refine_iterations=0))
     assert result.ok, result.reason
     rot_err, t_err = pose_error(result.a_from_b, GT)
     assert rot_err < 0.01
     assert t_err < 1e-3
     assert 0.5 < result.confidence <= 1.0
     assert result.inliers > 100
+    # the outline refinement (default) stays within the polygons' own precision (256 columns)
+    refined = register_prediction(layout_a, layout_b, pred)
+    rot_err, t_err = pose_error(refined.a_from_b, GT)
+    assert rot_err < 0.03 and t_err < 3e-3
 
 
 def test_pose_with_half_outliers_and_noise():
@@ -135,3 +139,52 @@ def test_large_rotation_and_seam_crossing():
     rot_err, t_err = pose_error(result.a_from_b, gt)
     assert rot_err < 0.01 and t_err < 1e-3
     assert math.isfinite(result.confidence)
+
+
+def test_refine_pose_pulls_a_near_miss_onto_the_layouts():
+    from gprcli.registration import RansacConfig, refine_pose
+
+    layout_a, layout_b, pred = two_views("L")
+    config = RansacConfig(refine_iterations=20)
+    off = Pose(GT.rotation_deg - 3.0, (GT.translation[0] + 0.08, GT.translation[1] - 0.05))
+    refined, changed = refine_pose(off, layout_a, layout_b, pred, config)
+    assert changed
+    rot_err, t_err = pose_error(refined, GT)
+    assert rot_err < 0.1 and t_err < 0.01
+    exact, _ = refine_pose(GT, layout_a, layout_b, pred, config)
+    assert pose_error(exact, GT)[0] < 0.01 and pose_error(exact, GT)[1] < 1e-3
+    assert refine_pose(off, layout_a, layout_b, pred, RansacConfig(refine_iterations=0)) == (off, False)
+
+
+def test_nearest_on_polygon():
+    from gprcli.registration import nearest_on_polygon
+
+    square = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]])
+    foot, normal = nearest_on_polygon(np.array([[1.0, -0.5], [2.3, 1.5], [1.0, 1.9]]), square)
+    np.testing.assert_allclose(foot, [[1.0, 0.0], [2.0, 1.5], [1.0, 2.0]], atol=1e-12)
+    np.testing.assert_allclose(np.abs(normal), [[0.0, 1.0], [1.0, 0.0], [0.0, 1.0]], atol=1e-12)
+
+
+def test_auto_chooses_the_pose_the_layouts_agree_with():
+    import dataclasses
+
+    from gprcli.pipeline import PairEstimate, choose_registration
+    from gprcli.registration import RansacConfig, Registration, layout_agreement
+
+    layout_a, layout_b, pred = two_views("L")
+    config = RansacConfig()
+    good = Registration("ok", GT, inliers=50, correspondences=60, confidence=0.8, method="gprnet")
+    wrong = Registration("ok", Pose(GT.rotation_deg + 20.0, GT.translation), inliers=80, correspondences=90,
+                         confidence=0.9, method="sift")
+    right_score = layout_agreement(GT, layout_a, layout_b, pred, config)
+    assert right_score > 0.95
+    assert layout_agreement(wrong.a_from_b, layout_a, layout_b, pred, config) < right_score - 0.15
+    network = PairEstimate(layout_a, layout_b, pred, good)
+    chosen = choose_registration(network, wrong, config)
+    assert chosen.method == "auto" and chosen.extra["chosen"] == "gprnet" and chosen.a_from_b == GT
+    failed = Registration.failed("too few matches", "sift")
+    assert choose_registration(network, failed, config).extra["chosen"] == "gprnet"
+    alone = choose_registration(dataclasses.replace(network, registration=failed), wrong, config)
+    assert alone.extra["chosen"] == "sift"
+    neither = choose_registration(dataclasses.replace(network, registration=failed), failed, config)
+    assert not neither.ok and "too few matches" in neither.reason and neither.method == "auto"

@@ -37,6 +37,8 @@ def pose_document(registration: Registration, a: str, b: str, camera_height_m: f
         "method": reg.method,
         "translation_scale_known": bool(reg.extra.get("translation_scale_known", True)),
     }
+    if "chosen" in reg.extra:  # the auto method: which method's pose this is
+        doc["chosen_method"] = reg.extra["chosen"]
     if not reg.ok:
         doc["reason"] = reg.reason
     elif not doc["translation_scale_known"]:

@@ -73,10 +73,13 @@ def estimate_from_prediction(
 def choose_registration(network: PairEstimate, sift: Registration, config: RansacConfig) -> Registration:
     """The ``auto`` method's pick between the network's registration and SIFT's (see the module docstring).
 
-    The result has method "auto"; ``extra`` says which was chosen and each candidate's agreement."""
+    The network's pose is scored as RANSAC gave it, before its refinement (which fits the very outlines
+    the score measures and would favour it). The result has method "auto"; ``extra`` says which was
+    chosen and each candidate's agreement."""
     candidates = {"gprnet": network.registration, "sift": sift}
     agreement = {
-        name: layout_agreement(reg.a_from_b, network.layout_a, network.layout_b, network.prediction, config)
+        name: layout_agreement(reg.extra.get("ransac_pose", reg.a_from_b), network.layout_a, network.layout_b,
+                               network.prediction, config)
         if reg.ok and reg.extra.get("translation_scale_known", True) else None
         for name, reg in candidates.items()
     }

@@ -425,7 +425,8 @@ def register_prediction(
         keep = res < config.threshold
         args = (points_a[keep], points_b[keep], weights[keep], config)
         refined = fit_cost(pose, *args) <= config.refine_cost_ratio * fit_cost(reg.a_from_b, *args)
-    return dataclasses.replace(reg, a_from_b=pose if refined else reg.a_from_b, extra={**reg.extra, "refined": refined})
+    return dataclasses.replace(reg, a_from_b=pose if refined else reg.a_from_b,
+                               extra={**reg.extra, "refined": refined, "ransac_pose": reg.a_from_b})
 
 
 __all__ = [

@@ -186,5 +186,11 @@ def test_auto_chooses_the_pose_the_layouts_agree_with():
     assert choose_registration(network, failed, config).extra["chosen"] == "gprnet"
     alone = choose_registration(dataclasses.replace(network, registration=failed), wrong, config)
     assert alone.extra["chosen"] == "sift"
+    # the network's pose is scored before its refinement: a refined pose cannot win on refinement alone
+    refined_only = dataclasses.replace(good, extra={"ransac_pose": Pose(GT.rotation_deg + 30.0, GT.translation)})
+    near = Registration("ok", Pose(GT.rotation_deg + 2.0, GT.translation), inliers=80, correspondences=90,
+                        confidence=0.9, method="sift")
+    pick = choose_registration(dataclasses.replace(network, registration=refined_only), near, config)
+    assert pick.extra["chosen"] == "sift"
     neither = choose_registration(dataclasses.replace(network, registration=failed), failed, config)
     assert not neither.ok and "too few matches" in neither.reason and neither.method == "auto"

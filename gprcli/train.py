@@ -550,7 +550,9 @@ def _fill_bank(bank: FeatureBank, pairs: list[Pair], dist: Distributed) -> None:
         if dist.main:
             _fill_logged(bank, paths)
         torch.distributed.barrier()
-    if not (dist.main and dist.world > 1 and bank.cache_dir is not None):
+        if not dist.main:
+            _fill_logged(bank, paths)  # loads rank 0's files
+    else:
         _fill_logged(bank, paths)
 
 

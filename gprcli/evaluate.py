@@ -14,7 +14,6 @@ import math
 import os
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 from shapely.ops import unary_union
@@ -26,7 +25,7 @@ from gprcli.errors import GprError, InputError
 from gprcli.fusion import fuse
 from gprcli.geometry.polygon import from_shapely, largest_polygon, to_shapely
 from gprcli.geometry.pose import Pose
-from gprcli.image import read_panorama
+from gprcli.image import read_panorama, resize_panorama
 from gprcli.layout import LayoutConfig
 from gprcli.metrics import (
     PairResult,
@@ -37,7 +36,7 @@ from gprcli.metrics import (
     translation_error,
     translation_error_deg,
 )
-from gprcli.pipeline import FEATURE_METHODS, Estimator, PairEstimate, estimate_from_prediction
+from gprcli.pipeline import FEATURE_METHODS, FEATURE_SIZE, Estimator, PairEstimate, estimate_from_prediction
 from gprcli.registration import RansacConfig
 
 log = logging.getLogger(__name__)
@@ -125,14 +124,10 @@ def evaluate(
             else:
                 if pair.a.image_path is None or pair.b.image_path is None:
                     raise InputError(f"{pair.key}: images missing")
-                image_a, image_b = estimator.read(pair.a.image_path), estimator.read(pair.b.image_path)
-                full = method in FEATURE_METHODS
-                estimate = estimator.estimate(
-                    image_a,
-                    image_b,
-                    _read_full(pair.a.image_path) if full else None,
-                    _read_full(pair.b.image_path) if full else None,
-                )
+                originals = [read_panorama(p) for p in (pair.a.image_path, pair.b.image_path)]  # decoded once
+                images = [resize_panorama(im, estimator.input_size) for im in originals]
+                full = [resize_panorama(im, FEATURE_SIZE) for im in originals] if method in FEATURE_METHODS else None
+                estimate = estimator.estimate(*images, *(full or (None, None)))
             seconds = time.perf_counter() - start
             results.append(score_pair(pair, estimate, seconds))
         except GprError as err:
@@ -141,10 +136,6 @@ def evaluate(
         if progress is not None:
             progress(1)
     return results
-
-
-def _read_full(path: Path) -> np.ndarray:
-    return read_panorama(path, (1024, 512))
 
 
 def write_csv(results: list[PairResult], path: str | os.PathLike) -> None:

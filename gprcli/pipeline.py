@@ -6,8 +6,8 @@ Methods that register a pair:
   the layouts give the translation's length.
 - ``auto``: both of the above, and the pose under which more of the two layouts' co-visible boundary
   points land on each other's outline (:func:`~gprcli.registration.layout_agreement`) wins; the network
-  where it alone registers, SIFT where it alone does (textured real rooms favour SIFT, plain synthetic
-  walls the network).
+  where it alone registers, SIFT where it alone does. It beats either alone on synthetic test pairs; on
+  the 3 real ZInD sample pairs it always chose the network (``docs/model_card.md``).
 - ``oracle`` (evaluation only): ground-truth per-column targets fed through the same code as a model's.
 """
 
@@ -35,7 +35,8 @@ log = logging.getLogger(__name__)
 WEIGHTS_DIR = Path(__file__).parent / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "gprnet-lite0.safetensors"
 METHODS = ("gprnet", "sift", "auto")
-FEATURE_METHODS = ("sift", "auto")  # methods that also read the images at 1024x512
+FEATURE_METHODS = ("sift", "auto")  # methods that also read the images at FEATURE_SIZE
+FEATURE_SIZE = (1024, 512)  # (W, H) the feature methods match at
 
 
 @dataclass(frozen=True)
@@ -276,7 +277,7 @@ def read_inputs(
     :class:`InputError` naming it before any work is done."""
     originals = [read_panorama(p) for p in paths]  # every file checked before the model loads
     images = [resize_panorama(im, estimator.input_size) for im in originals]
-    full = [resize_panorama(im, (1024, 512)) for im in originals] if estimator.method in FEATURE_METHODS else None
+    full = [resize_panorama(im, FEATURE_SIZE) for im in originals] if estimator.method in FEATURE_METHODS else None
     for i in range(len(images)):
         for j in range(i + 1, len(images)):
             if _same_image(images[i], images[j]):

@@ -96,9 +96,11 @@ class RansacConfig:
     Attributes:
         hypotheses: number of 2-point samples, all scored at once.
         threshold: inlier threshold on the residual divided by the point's scale (its distance from
-            camera A, at least ``min_scale``): boundary errors grow with distance. 0.3 was the best of
-            0.06-0.4 on 100 synthetic validation pairs (seed 8000) with the shipped network, whose
-            points are off by several per cent of their distance; exact input fits at any threshold.
+            camera A, at least ``min_scale``): boundary errors grow with distance. On 100 synthetic
+            validation pairs (seed 8000), with the shipped network and the refinement but before the
+            Cauchy refits, 0.15, 0.2, 0.3 and 0.4 gave R-mAA@10 0.714, 0.710, 0.733 and 0.744. The
+            looser 0.4 gained little and rejects more outliers as inliers, so 0.3 is the default
+            (0.734 with the Cauchy refits).
         min_scale: camera heights; distances below it count as this.
         min_inliers: fewer inliers than this fails the registration.
         min_spread: the inliers must spread at least this far (camera heights, standard deviation) across
@@ -183,7 +185,7 @@ def ransac_rigid(
         if inlier.sum() < 2:
             break
         pose = robust_fit()
-        res = np.linalg.norm(pose.apply(points_b) - points_a, axis=1) / scale
+        res = normalised_residuals(pose, points_a, points_b, config.min_scale)
         inlier = res < config.threshold
     n_in = int(inlier.sum())
     if pose is None or n_in < config.min_inliers:
@@ -213,13 +215,11 @@ def ransac_rigid(
     )
 
 
-def fit_cost(pose: Pose, points_a: np.ndarray, points_b: np.ndarray, weights: np.ndarray,
-             config: RansacConfig) -> float:
-    """How well a pose explains matches: sum of w min(r / scale, threshold)^2 over the matches it is
-    tested on (pass a registration's inliers)."""
-    scale = np.maximum(np.linalg.norm(points_a, axis=1), config.min_scale)
-    res = np.linalg.norm(pose.apply(points_b) - points_a, axis=1) / scale
-    return float((np.minimum(res, config.threshold) ** 2 * weights).sum())
+def normalised_residuals(pose: Pose, points_a: np.ndarray, points_b: np.ndarray, min_scale: float) -> np.ndarray:
+    """|pose(b_i) - a_i| divided by a_i's distance from camera A (at least ``min_scale``): (M,), the
+    residual RANSAC thresholds (boundary errors grow with distance)."""
+    scale = np.maximum(np.linalg.norm(points_a, axis=1), min_scale)
+    return np.linalg.norm(pose.apply(points_b) - points_a, axis=1) / scale
 
 
 def nearest_on_polygon(points: np.ndarray, polygon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -419,12 +419,15 @@ def register_prediction(
     if not reg.ok:
         return reg
     pose, refined = refine_pose(reg.a_from_b, layout_a, layout_b, prediction, config)
-    if refined:  # the refined pose must still explain RANSAC's inliers about as well
-        scale = np.maximum(np.linalg.norm(points_a, axis=1), config.min_scale)
-        res = np.linalg.norm(reg.a_from_b.apply(points_b) - points_a, axis=1) / scale
-        keep = res < config.threshold
-        args = (points_a[keep], points_b[keep], weights[keep], config)
-        refined = fit_cost(pose, *args) <= config.refine_cost_ratio * fit_cost(reg.a_from_b, *args)
+    if refined:  # the refined pose must still explain RANSAC's inliers about as well (MSAC cost)
+        before = normalised_residuals(reg.a_from_b, points_a, points_b, config.min_scale)
+        keep = before < config.threshold
+        after = normalised_residuals(pose, points_a[keep], points_b[keep], config.min_scale)
+
+        def cost(res: np.ndarray) -> float:
+            return float((np.minimum(res, config.threshold) ** 2 * weights[keep]).sum())
+
+        refined = cost(after) <= config.refine_cost_ratio * cost(before[keep])
     return dataclasses.replace(reg, a_from_b=pose if refined else reg.a_from_b,
                                extra={**reg.extra, "refined": refined, "ransac_pose": reg.a_from_b})
 
@@ -436,7 +439,7 @@ __all__ = [
     "ransac_rigid",
     "confidence_score",
     "refine_pose",
-    "fit_cost",
+    "normalised_residuals",
     "outline_residuals",
     "layout_agreement",
     "nearest_on_polygon",

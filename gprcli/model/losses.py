@@ -17,9 +17,10 @@ Terms (each a mean over pairs, views and columns; the dict also holds ``total``)
   which it does (no query self-attention); weight lambda.
 - ``match`` (ours, with the matching correspondence head): cross-entropy of the head's scores over the
   other view's w token columns against the GT correspondence as a soft label (linear interpolation
-  between the two nearest columns), on GT-covisible columns; weight ``match_weight``. The cyclic L1 on
-  the soft-argmax gets almost no gradient while the score distribution is flat (its mean direction is
-  then near zero); the cross-entropy gets its full gradient from the first step.
+  between the two nearest columns), on GT-covisible columns; weight ``match_weight``. Added because with
+  the cyclic L1 alone the correspondence was still off by 66 deg (median, 32 validation pairs) after
+  800 steps. The reason we expect: the L1 acts through the soft-argmax, whose gradient is small while
+  the score distribution is flat (its mean direction is then near zero); the cross-entropy does not.
 
 Total = depth_floor + depth_ceiling + lambda (correspondence + cycle_a + cycle_b) + alpha covisibility
 + match_weight match.

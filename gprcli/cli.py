@@ -105,6 +105,9 @@ def eval_command(
     weights: Path | None = typer.Option(None, help="Checkpoint (default: the shipped weights)."),
     columns: int = typer.Option(256, min=8, help="Columns of the oracle's targets."),
     layout: str = typer.Option(DEFAULT_LAYOUT, help="Per-view polygon: raw or manhattan."),
+    refine: bool = typer.Option(
+        True, help="Refine the network's pose with the images: wall directions and SIFT matches."
+    ),
     require_images: bool = typer.Option(
         True,
         help="Skip panoramas without an image (the protocol). --no-require-images lets oracle use every pair.",
@@ -129,9 +132,11 @@ def eval_command(
             raise InputError(f"{zind}: no pairs to evaluate ({len(panos)} usable panoramas)")
         console.print(f"{found} pairs found in {len(panos)} panoramas; evaluating {len(pairs)} with {method}")
         with progress_bar(f"eval {method}", len(pairs)) as advance:
-            results = evaluate(pairs, method, weights, columns, _layout_config(layout), progress=advance)
+            results = evaluate(pairs, method, weights, columns, _layout_config(layout), progress=advance,
+                               refine=refine)
         summary = aggregate(results)
-        summary.update(method=method, root=str(zind), split=split, pairs_found=found, layout=layout)
+        summary.update(method=method, root=str(zind), split=split, pairs_found=found, layout=layout,
+                       refine=refine)
         skipped = found - len(pairs)
         _print_summary(summary, results, skipped)
         if report is not None:
@@ -276,10 +281,10 @@ EXIT_INPUT = 2
 EXIT_FAILED = 3
 
 
-def _estimator(method: str, weights: Path | None, layout: str):
+def _estimator(method: str, weights: Path | None, layout: str, refine: bool = True):
     from gprcli.pipeline import Estimator
 
-    return Estimator(method, weights, _layout_config(layout))
+    return Estimator(method, weights, _layout_config(layout), refine=refine)
 
 
 @app.command("register")
@@ -291,13 +296,16 @@ def register_command(
     weights: Path | None = typer.Option(None, help="Checkpoint (default: the shipped weights)."),
     camera_height: float = typer.Option(1.6, "--camera-height", min=0.01, help="Camera height in metres."),
     layout: str = typer.Option(DEFAULT_LAYOUT, help="Per-view polygon: raw or manhattan."),
+    refine: bool = typer.Option(
+        True, help="Refine the network's pose with the images: wall directions and SIFT matches."
+    ),
 ) -> None:
     """Relative pose of B in A's frame: rotation, translation, inliers and confidence."""
     from gprcli.export.pose_json import pose_document, write_pose_json
     from gprcli.pipeline import register_files
 
     try:
-        estimate = register_files(a, b, _estimator(method, weights, layout))
+        estimate = register_files(a, b, _estimator(method, weights, layout, refine))
         reg = estimate.registration
         doc = pose_document(reg, str(a), str(b), camera_height)
         if output is not None:
@@ -347,6 +355,9 @@ def reconstruct_command(
         help="Camera height in metres (default 1.6 m, stated in the files).",
     ),
     layout: str = typer.Option(DEFAULT_LAYOUT, help="Per-view polygon: raw or manhattan."),
+    refine: bool = typer.Option(
+        True, help="Refine the network's pose with the images: wall directions and SIFT matches."
+    ),
     svg: str | None = typer.Option(None, help="SVG plan path (default: beside the mesh)."),
     dxf: str | None = typer.Option(None, help="DXF plan path (default: beside the mesh)."),
     json_path: str | None = typer.Option(None, "--json", help="Room JSON path (default: beside the mesh)."),
@@ -363,7 +374,7 @@ def reconstruct_command(
         if len(images) < 2:
             raise InputError("reconstruct needs at least two panoramas (use `gpr layout` for one)")
         mesh_format(output)
-        estimator = _estimator(method, weights, layout)
+        estimator = _estimator(method, weights, layout, refine)
         with progress_bar("registering pairs", len(images) * (len(images) - 1) // 2) as advance:
             result = reconstruct_files(images, estimator, camera_height, progress=advance)
         if result.plan is None:

@@ -36,7 +36,7 @@ from gprcli.metrics import (
     translation_error,
     translation_error_deg,
 )
-from gprcli.pipeline import FEATURE_METHODS, FEATURE_SIZE, Estimator, PairEstimate, estimate_from_prediction
+from gprcli.pipeline import Estimator, PairEstimate, estimate_from_prediction, feature_image
 from gprcli.registration import RansacConfig
 
 log = logging.getLogger(__name__)
@@ -96,6 +96,7 @@ def evaluate(
     ransac_config: RansacConfig = RansacConfig(),
     progress: Callable[[int], None] | None = None,
     estimator: Estimator | None = None,
+    refine: bool = True,
 ) -> list[PairResult]:
     """Run ``method`` on every pair and score it.
 
@@ -105,6 +106,8 @@ def evaluate(
         columns: columns of the oracle's GT targets (the network has its own).
         progress: optional callable(advance) called once per pair.
         estimator: reuse an already loaded estimator (e.g. a model being trained).
+        refine: the estimator's image refinement (:class:`~gprcli.pipeline.Estimator`); ignored
+            with ``estimator``.
     Returns:
         One :class:`PairResult` per pair; a pair whose estimate raised a domain error counts as failed
         with the error as its reason.
@@ -113,7 +116,7 @@ def evaluate(
         raise InputError(f"unknown method {method!r}; choose one of {', '.join(EVAL_METHODS)}")
     if method != "oracle":
         if estimator is None:
-            estimator = Estimator(method, weights, layout_config, ransac_config)
+            estimator = Estimator(method, weights, layout_config, ransac_config, refine=refine)
         estimator.model  # noqa: B018 - load the weights now: a missing file is one error, not one per pair
     results = []
     for pair in pairs:
@@ -126,8 +129,8 @@ def evaluate(
                     raise InputError(f"{pair.key}: images missing")
                 originals = [read_panorama(p) for p in (pair.a.image_path, pair.b.image_path)]  # decoded once
                 images = [resize_panorama(im, estimator.input_size) for im in originals]
-                full = [resize_panorama(im, FEATURE_SIZE) for im in originals] if method in FEATURE_METHODS else None
-                estimate = estimator.estimate(*images, *(full or (None, None)))
+                full = [feature_image(im) for im in originals]
+                estimate = estimator.estimate(*images, *full)
             seconds = time.perf_counter() - start
             results.append(score_pair(pair, estimate, seconds))
         except GprError as err:

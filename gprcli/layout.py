@@ -97,12 +97,15 @@ def layout_from_boundaries(
     floor_v: np.ndarray,
     u: np.ndarray | None = None,
     config: LayoutConfig = LayoutConfig(),
+    direction: float | None = None,
 ) -> Layout:
     """One view's layout from its ceiling and floor boundaries at N columns.
 
     Args:
         ceiling_v, floor_v: (N,) boundaries at columns u.
         u: (N,) column centres; default N equally spaced columns.
+        direction: the Manhattan polygon's wall direction (plan radians, mod 90 deg); default: estimated
+            from the boundaries.
     Returns:
         A :class:`Layout` in the view's camera frame, camera-height units.
     Raises:
@@ -112,7 +115,7 @@ def layout_from_boundaries(
     u = column_centres(len(ceiling_v)) if u is None else np.asarray(u, dtype=np.float64)
     depth, height = horizon_depth_from_boundaries(ceiling_v, floor_v, config.max_depth)
     raw = raw_polygon(depth, u)
-    polygon = manhattan_polygon(depth, u, config) if config.manhattan else raw
+    polygon = manhattan_polygon(depth, u, config, direction) if config.manhattan else raw
     if polygon is None:
         polygon = raw
     return Layout(u, ceiling_v, np.asarray(floor_v, dtype=np.float64), depth, height, polygon, raw)
@@ -199,9 +202,10 @@ def _douglas_peucker_ring(points: np.ndarray, tolerance: float) -> list[int]:
 
 
 def manhattan_polygon(
-    depth: np.ndarray, u: np.ndarray, config: LayoutConfig = LayoutConfig()
+    depth: np.ndarray, u: np.ndarray, config: LayoutConfig = LayoutConfig(), direction: float | None = None
 ) -> np.ndarray | None:
-    """Manhattan-regularised polygon: perpendicular walls along the data's dominant direction.
+    """Manhattan-regularised polygon: perpendicular walls along ``direction`` (plan radians; default the
+    data's dominant direction).
 
     The per-column points are rotated so the dominant direction is the x axis, split into wall runs by
     Douglas-Peucker, each run becomes an axis-aligned wall at the median of its points' coordinate,
@@ -211,7 +215,10 @@ def manhattan_polygon(
     points = depth_to_points(depth, u)
     raw = to_shapely(points)
     size = math.sqrt(max(raw.area, 1e-12))
-    phi = wall_direction(points, _douglas_peucker_ring(points, config.simplify * size))
+    if direction is None:
+        phi = wall_direction(points, _douglas_peucker_ring(points, config.simplify * size))
+    else:
+        phi = direction
     c, s = math.cos(-phi), math.sin(-phi)
     rot = np.array([[c, -s], [s, c]])
     p = points @ rot.T  # dominant direction -> x axis

@@ -15,10 +15,12 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import os
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,13 +32,17 @@ from gprcli.layout import Layout, LayoutConfig, layout_from_boundaries
 from gprcli.registration import RansacConfig, Registration, layout_agreement, register_prediction
 from gprcli.types import Prediction
 
+if TYPE_CHECKING:
+    from gprcli.manhattan import ManhattanFrame
+    from gprcli.sift import Matches
+
 log = logging.getLogger(__name__)
 
 WEIGHTS_DIR = Path(__file__).parent / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "gprnet-lite0.safetensors"
 METHODS = ("gprnet", "sift", "auto")
-FEATURE_METHODS = ("sift", "auto")  # methods that also read the images at FEATURE_SIZE
-FEATURE_SIZE = (1024, 512)  # (W, H) the feature methods match at
+FEATURE_SIZE = (1024, 512)  # (W, H) at most: SIFT matches and the wall directions are measured at this size
+SNAP_MIN_WIDTH = 512  # narrower images give wall directions too coarse to snap to (4 deg off at 256 wide)
 
 
 @dataclass(frozen=True)
@@ -50,11 +56,13 @@ class PairEstimate:
 
 
 def layouts_from_prediction(
-    prediction: Prediction, config: LayoutConfig = LayoutConfig()
+    prediction: Prediction, config: LayoutConfig = LayoutConfig(), frames: tuple | None = None
 ) -> tuple[Layout, Layout]:
-    """Both views' layouts from a pair's per-column boundaries."""
+    """Both views' layouts from a pair's per-column boundaries; ``frames`` (two
+    :class:`~gprcli.manhattan.ManhattanFrame`) give a Manhattan layout its wall direction."""
     return tuple(
-        layout_from_boundaries(prediction.ceiling_v[k], prediction.floor_v[k], prediction.u, config)
+        layout_from_boundaries(prediction.ceiling_v[k], prediction.floor_v[k], prediction.u, config,
+                               None if frames is None else frames[k].plan_direction)
         for k in (0, 1)
     )
 
@@ -64,9 +72,10 @@ def estimate_from_prediction(
     layout_config: LayoutConfig = LayoutConfig(),
     ransac_config: RansacConfig = RansacConfig(),
     method: str = "gprnet",
+    frames: tuple | None = None,
 ) -> PairEstimate:
     """Layouts and registration from a per-column prediction (a network's, or ground truth's)."""
-    layout_a, layout_b = layouts_from_prediction(prediction, layout_config)
+    layout_a, layout_b = layouts_from_prediction(prediction, layout_config, frames)
     registration = register_prediction(layout_a, layout_b, prediction, ransac_config, method)
     return PairEstimate(layout_a, layout_b, prediction, registration)
 
@@ -94,6 +103,43 @@ def choose_registration(network: PairEstimate, sift: Registration, config: Ransa
     return dataclasses.replace(reg, method="auto", extra={**reg.extra, "chosen": chosen, "agreement": agreement})
 
 
+def refine_with_images(
+    network: PairEstimate,
+    frames: tuple[ManhattanFrame, ManhattanFrame],
+    full_a: np.ndarray,
+    full_b: np.ndarray,
+    config: RansacConfig = RansacConfig(),
+) -> tuple[Registration, Matches | None]:
+    """The network's registration refined with image evidence the network does not use precisely.
+
+    1. The rotation is snapped to the two views' wall directions and the translation refit to the
+       layouts (:func:`gprcli.manhattan.snap_registration`).
+    2. If it was snapped, the translation's direction is re-estimated from SIFT matches with the rotation
+       held (:func:`gprcli.sift.direction_given_rotation`), its length kept. ``extra["sift_direction"]``
+       records the inliers and the change.
+
+    Returns the registration and the SIFT matches (None if step 2 did not run), which the ``sift`` and
+    ``auto`` methods reuse.
+    """
+    from gprcli.manhattan import snap_registration
+    from gprcli.sift import direction_given_rotation, match_panoramas
+
+    reg = snap_registration(network.registration, *frames, network.layout_a, network.layout_b,
+                            network.prediction, config)
+    if not reg.extra["manhattan"]["snapped"]:
+        return reg, None
+    matches = match_panoramas(full_a, full_b)
+    pose = reg.a_from_b
+    prior = math.degrees(math.atan2(pose.t[0], pose.t[1]))
+    phi, inliers = direction_given_rotation(pose.rotation_deg, prior, matches)
+    info = {"inliers": inliers, "matches": len(matches), "change_deg": None}
+    if phi is not None:
+        length = float(np.linalg.norm(pose.t))
+        pose = Pose(pose.rotation_deg, (length * math.sin(math.radians(phi)), length * math.cos(math.radians(phi))))
+        info["change_deg"] = (phi - prior + 180.0) % 360.0 - 180.0
+    return dataclasses.replace(reg, a_from_b=pose, extra={**reg.extra, "sift_direction": info}), matches
+
+
 class Estimator:
     """Registers pairs of panorama images with one method; loads the network once, lazily.
 
@@ -102,6 +148,7 @@ class Estimator:
         weights: checkpoint file; default the weights shipped in the package.
         layout_config, ransac_config: post-processing settings.
         model: an already built network to use instead of loading ``weights``.
+        refine: refine the network's pose with the images (:func:`refine_with_images`).
     """
 
     def __init__(
@@ -111,6 +158,7 @@ class Estimator:
         layout_config: LayoutConfig = LayoutConfig(),
         ransac_config: RansacConfig = RansacConfig(),
         model=None,
+        refine: bool = True,
     ):
         if method not in METHODS:
             raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
@@ -118,6 +166,7 @@ class Estimator:
         self.weights = Path(weights) if weights is not None else DEFAULT_WEIGHTS
         self.layout_config = layout_config
         self.ransac_config = ransac_config
+        self.refine = refine
         if model is not None:
             self.__dict__["model"] = model  # an in-memory network (e.g. during training)
 
@@ -151,22 +200,44 @@ class Estimator:
 
         return predict(self.model, image_a, image_b)
 
-    def estimate(self, image_a: np.ndarray, image_b: np.ndarray, full_a=None, full_b=None) -> PairEstimate:
-        """Register B to A. ``full_a``/``full_b`` are the images at full size for feature methods."""
+    def wall_frame(self, full: np.ndarray) -> ManhattanFrame | None:
+        """A view's wall direction for the refinement; None when it is off or the image is too small."""
+        if not self.refine or full.shape[1] < SNAP_MIN_WIDTH:
+            return None
+        from gprcli.manhattan import manhattan_frame
+
+        return manhattan_frame(full)
+
+    def estimate(self, image_a: np.ndarray, image_b: np.ndarray, full_a=None, full_b=None,
+                 frames: tuple | None = None) -> PairEstimate:
+        """Register B to A: ``image_a``/``image_b`` at the network's input size, ``full_a``/``full_b`` at
+        up to ``FEATURE_SIZE`` (:func:`feature_image`; default: the same images) for SIFT and the wall
+        directions; ``frames``: the views' :meth:`wall_frame` if already measured."""
+        full_a = image_a if full_a is None else full_a
+        full_b = image_b if full_b is None else full_b
+        if frames is None:
+            frames = (self.wall_frame(full_a), self.wall_frame(full_b))
+        if any(f is None for f in frames):
+            frames = None
         prediction = self.predict(image_a, image_b)
-        network = estimate_from_prediction(prediction, self.layout_config, self.ransac_config, "gprnet")
+        network = estimate_from_prediction(prediction, self.layout_config, self.ransac_config, "gprnet", frames)
+        matches = None
+        if frames is not None and network.registration.ok:
+            registration, matches = refine_with_images(network, frames, full_a, full_b, self.ransac_config)
+            network = dataclasses.replace(network, registration=registration)
         if self.method == "gprnet":
             return network
         from gprcli.sift import register_sift
 
         layout_a, layout_b = network.layout_a, network.layout_b
         sift = register_sift(
-            full_a if full_a is not None else image_a,
-            full_b if full_b is not None else image_b,
+            full_a,
+            full_b,
             depth_a=layout_a.depth,
             depth_b=layout_b.depth,
             u_grid=prediction.u,
             seed=self.ransac_config.seed,
+            matches=matches,
         )
         if self.method == "sift":
             return PairEstimate(layout_a, layout_b, prediction, sift)
@@ -211,12 +282,12 @@ def reconstruct(
     v = len(images)
     if v < 2:
         raise InputError("reconstruction needs at least two panoramas")
+    full = full_images if full_images is not None else images
+    frames = [estimator.wall_frame(f) for f in full]  # each view's wall direction, measured once
     estimates: dict[tuple[int, int], PairEstimate] = {}
     for i in range(v):
         for j in range(i + 1, v):
-            fa = full_images[i] if full_images is not None else None
-            fb = full_images[j] if full_images is not None else None
-            estimate = estimator.estimate(images[i], images[j], fa, fb)
+            estimate = estimator.estimate(images[i], images[j], full[i], full[j], (frames[i], frames[j]))
             if _same_image(images[i], images[j]):  # a duplicate says nothing about where it was taken
                 failed = Registration.failed("the same image twice", estimator.method)
                 estimate = dataclasses.replace(estimate, registration=failed)
@@ -236,7 +307,8 @@ def reconstruct(
         u = next(iter(estimates.values())).prediction.u
         layouts.append(
             layout_from_boundaries(
-                np.median(ceil, axis=0), np.median(floor, axis=0), u, estimator.layout_config
+                np.median(ceil, axis=0), np.median(floor, axis=0), u, estimator.layout_config,
+                None if frames[k] is None else frames[k].plan_direction,
             )
         )
 
@@ -266,18 +338,24 @@ def reconstruct(
     return Reconstruction(plan, layouts, poses, edges, estimates)
 
 
+def feature_image(image: np.ndarray) -> np.ndarray:
+    """A decoded panorama at ``FEATURE_SIZE``, or as it is if it is smaller (never enlarged: detail that is
+    not there would only be interpolated)."""
+    return resize_panorama(image, FEATURE_SIZE) if image.shape[1] > FEATURE_SIZE[0] else image
+
+
 def _same_image(a: np.ndarray, b: np.ndarray) -> bool:
     return a.shape == b.shape and np.array_equal(a, b)
 
 
 def read_inputs(
     paths: list[str | os.PathLike], estimator: Estimator
-) -> tuple[list[np.ndarray], list[np.ndarray] | None]:
-    """Read every panorama at the network's size (and at 1024x512 for feature methods); a bad file raises
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Read every panorama at the network's size and at ``FEATURE_SIZE``; a bad file raises
     :class:`InputError` naming it before any work is done."""
     originals = [read_panorama(p) for p in paths]  # every file checked before the model loads
     images = [resize_panorama(im, estimator.input_size) for im in originals]
-    full = [resize_panorama(im, FEATURE_SIZE) for im in originals] if estimator.method in FEATURE_METHODS else None
+    full = [feature_image(im) for im in originals]
     for i in range(len(images)):
         for j in range(i + 1, len(images)):
             if _same_image(images[i], images[j]):
@@ -290,7 +368,7 @@ def register_files(
 ) -> PairEstimate:
     """Register panorama B to panorama A (files); the same image twice fails with a reason."""
     (image_a, image_b), full = read_inputs([path_a, path_b], estimator)
-    estimate = estimator.estimate(image_a, image_b, *(full or (None, None)))
+    estimate = estimator.estimate(image_a, image_b, *full)
     if _same_image(image_a, image_b):
         reason = "the two panoramas are the same image: nothing to register"
         return dataclasses.replace(estimate, registration=Registration.failed(reason, estimator.method))
@@ -313,9 +391,11 @@ def layout_file(
     path: str | os.PathLike, estimator: Estimator, camera_height_m: float | None = None
 ) -> FloorPlan:
     """One view's room: the network sees the panorama as both views of a pair; view A's boundaries are used."""
-    image = estimator.read(path)
+    (image,), (full,) = read_inputs([path], estimator)
     prediction = estimator.predict(image, image)
+    frame = estimator.wall_frame(full) if estimator.layout_config.manhattan else None
     layout = layout_from_boundaries(
-        prediction.ceiling_v[0], prediction.floor_v[0], prediction.u, estimator.layout_config
+        prediction.ceiling_v[0], prediction.floor_v[0], prediction.u, estimator.layout_config,
+        None if frame is None else frame.plan_direction,
     )
     return fuse([layout], [Pose.identity()], [Path(path).name], camera_height_m)

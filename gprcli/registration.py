@@ -285,13 +285,15 @@ def refine_pose(
     layout_b: Layout,
     prediction: Prediction,
     config: RansacConfig,
+    fix_rotation: bool = False,
 ) -> tuple[Pose, bool]:
     """Refine a pose by aligning each view's co-visible boundary points with the other view's outline.
 
     RANSAC's pose rests on the predicted correspondences; the layouts themselves say more about the
     pose: every co-visible boundary point of B must land on A's outline, and every one of A's on B's.
     Gauss-Newton on :func:`outline_residuals`; points farther off than ``refine_threshold`` are outliers.
-    The refined pose is kept if at least as many points fit it as fitted the original.
+    The refined pose is kept if at least as many points fit it as fitted the original. With
+    ``fix_rotation`` only the translation moves.
     Returns (pose, whether it was refined).
     """
     if config.refine_iterations <= 0:
@@ -306,7 +308,10 @@ def refine_pose(
         inlier = np.abs(r) < config.refine_threshold
         if inlier.sum() < 3:
             return pose, False
-        step = np.linalg.lstsq(jac[inlier], -r[inlier], rcond=None)[0]
+        if fix_rotation:
+            step = np.concatenate([[0.0], np.linalg.lstsq(jac[inlier, 1:], -r[inlier], rcond=None)[0]])
+        else:
+            step = np.linalg.lstsq(jac[inlier], -r[inlier], rcond=None)[0]
         theta += math.degrees(step[0])
         t = t + step[1:]
         if abs(step[0]) < 1e-7 and np.abs(step[1:]).max() < 1e-7:

@@ -43,7 +43,7 @@ from gprcli.geometry.equirect import (
     v_to_row,
 )
 from gprcli.geometry.pose import Pose
-from gprcli.geometry.upright import ransac_upright, triangulate
+from gprcli.geometry.upright import epipolar_errors, ransac_upright, triangulate
 from gprcli.registration import Registration, confidence_score, sample_cyclic
 
 log = logging.getLogger(__name__)
@@ -242,6 +242,80 @@ def match_descriptors(
     return ia, ib
 
 
+@dataclass(frozen=True)
+class Matches:
+    """Tentative SIFT matches of a pair: unit bearings (M, 3) in each camera's frame, the keypoint counts
+    and the smaller processed panorama width (pixels), which sets the pixel size."""
+
+    bearings_a: np.ndarray
+    bearings_b: np.ndarray
+    features_a: int
+    features_b: int
+    width: int
+
+    def __len__(self) -> int:
+        return len(self.bearings_a)
+
+
+def match_panoramas(image_a: np.ndarray, image_b: np.ndarray, config: SiftConfig = SiftConfig()) -> Matches:
+    """Features of both panoramas, matched (steps 1 and 2 of the module docstring).
+
+    Raises:
+        GeometryError: an image is not a (H, 2H, 3) panorama.
+    """
+    feats_a, width_a = extract_features(image_a, config)
+    feats_b, width_b = extract_features(image_b, config)
+    ia, ib = match_descriptors(feats_a.descriptors, feats_b.descriptors, config.ratio, config.mutual)
+    return Matches(feats_a.bearings[ia], feats_b.bearings[ib], len(feats_a), len(feats_b),
+                   min(width_a, width_b))
+
+
+@dataclass(frozen=True)
+class DirectionConfig:
+    """Settings of :func:`direction_given_rotation`.
+
+    On 100 synthetic validation pairs (seed 8000), after the wall-direction snap, windows of 20, 30 and 45
+    deg, thresholds of 3, 5 and 8 px and 3 or 5 inliers all gave T-mAA@10 between 0.889 and 0.905 (0.776
+    without this step); these settings gave 0.889.
+
+    Attributes:
+        window_deg: the direction is searched this far either side of the prior's.
+        step_deg: grid step of the search.
+        threshold_px: inlier threshold on the epipolar error (panorama pixels at the processed width).
+        min_inliers: fewer inliers keep the prior's direction.
+    """
+
+    window_deg: float = 20.0
+    step_deg: float = 0.05
+    threshold_px: float = 5.0
+    min_inliers: int = 5
+
+
+def direction_given_rotation(
+    rotation_deg: float, prior_deg: float, matches: Matches, config: DirectionConfig = DirectionConfig()
+) -> tuple[float | None, int]:
+    """The direction of B's centre seen from A (degrees of longitude) from SIFT matches, the rotation known.
+
+    With the rotation fixed, each match constrains the one remaining unknown of the bearings' pose, the
+    translation's direction phi (``t . ((R f_B) x f_A) = 0``). The direction with the smallest truncated
+    sum of epipolar errors is searched on a grid within ``window_deg`` of ``prior_deg``, which also fixes
+    its sign. Few matches suffice where the network's boundaries leave the direction a few degrees off.
+    Returns (phi in degrees, inliers), or (None, inliers) when fewer than ``min_inliers`` fit.
+    """
+    if len(matches) < config.min_inliers:
+        return None, 0
+    steps = int(round(config.window_deg / config.step_deg))
+    grid = math.radians(prior_deg) + np.radians(np.arange(-steps, steps + 1) * config.step_deg)
+    errors = epipolar_errors(np.full(len(grid), math.radians(rotation_deg)), grid,
+                             matches.bearings_a, matches.bearings_b)  # (K, M)
+    threshold = config.threshold_px * 2.0 * math.pi / matches.width
+    best = int(np.argmin(np.minimum(errors, threshold).sum(1)))
+    inliers = int((errors[best] < threshold).sum())
+    if inliers < config.min_inliers:
+        return None, inliers
+    return math.degrees(float(grid[best])), inliers
+
+
 # --------------------------------------------------------------------------------------------------
 # Translation scale from the layouts
 # --------------------------------------------------------------------------------------------------
@@ -312,6 +386,7 @@ def register_sift(
     u_grid: np.ndarray | None = None,
     seed: int = 0,
     config: SiftConfig = SiftConfig(),
+    matches: Matches | None = None,
 ) -> Registration:
     """Register panorama B to panorama A with SIFT matches and an upright two-view solver.
 
@@ -320,6 +395,7 @@ def register_sift(
         depth_a, depth_b: optional per-column horizon depths (N,) of each view's layout (camera heights)
             at columns ``u_grid`` (N,); with all three the translation gets its length.
         seed: RANSAC seed (deterministic).
+        matches: the pair's :func:`match_panoramas`, if already computed (the images are then unused).
     Returns:
         A :class:`Registration` with method "sift": ``a_from_b`` (translation of unit length unless
         ``extra["translation_scale_known"]``), inliers / tentative matches, and in ``extra`` the keypoint
@@ -338,25 +414,24 @@ def register_sift(
                 f"depth_a, depth_b and u_grid must have one length, got {len(depth_a)}, {len(depth_b)} "
                 f"and {len(u_grid)}", METHOD,
             )
-    try:
-        feats_a, width_a = extract_features(image_a, config)
-        feats_b, width_b = extract_features(image_b, config)
-    except GeometryError as err:
-        return Registration.failed(str(err), METHOD)
-    extra = {"features_a": len(feats_a), "features_b": len(feats_b)}
-    if min(len(feats_a), len(feats_b)) < config.min_matches:
+    if matches is None:
+        try:
+            matches = match_panoramas(image_a, image_b, config)
+        except GeometryError as err:
+            return Registration.failed(str(err), METHOD)
+    extra = {"features_a": matches.features_a, "features_b": matches.features_b}
+    if min(matches.features_a, matches.features_b) < config.min_matches:
         return Registration.failed(
-            f"too few SIFT features ({len(feats_a)} in A, {len(feats_b)} in B; {config.min_matches} needed)",
-            METHOD, **extra,
+            f"too few SIFT features ({matches.features_a} in A, {matches.features_b} in B; "
+            f"{config.min_matches} needed)", METHOD, **extra,
         )
-    ia, ib = match_descriptors(feats_a.descriptors, feats_b.descriptors, config.ratio, config.mutual)
-    m = len(ia)
+    m = len(matches)
     if m < config.min_matches:
         return Registration.failed(
             f"only {m} SIFT matches pass the ratio test ({config.min_matches} needed)", METHOD, m, **extra
         )
-    fa, fb = feats_a.bearings[ia], feats_b.bearings[ib]
-    threshold = config.threshold_px * 2.0 * math.pi / min(width_a, width_b)
+    fa, fb = matches.bearings_a, matches.bearings_b
+    threshold = config.threshold_px * 2.0 * math.pi / matches.width
     fit = ransac_upright(fa, fb, threshold, hypotheses=config.hypotheses, seed=seed)
     n_in = fit.n_inliers
     if n_in < config.min_inliers:
@@ -377,7 +452,7 @@ def register_sift(
         median_error_deg=float(np.degrees(np.median(fit.errors[fit.inliers]))),
     )
     pose = Pose(math.degrees(fit.theta), translation)
-    log.debug("sift: %d/%d keypoints, %d matches, %d inliers, scale %s", len(feats_a), len(feats_b), m, n_in,
+    log.debug("sift: %d/%d keypoints, %d matches, %d inliers, scale %s", matches.features_a, matches.features_b, m, n_in,
               "unknown" if scale is None else f"{scale:.3f}")
     conf = confidence_score(n_in, m, np.ones(n_in))
     return Registration("ok", pose, "", n_in, m, conf, METHOD, extra)
@@ -393,6 +468,10 @@ __all__ = [
     "render_crop",
     "extract_features",
     "match_descriptors",
+    "Matches",
+    "match_panoramas",
+    "DirectionConfig",
+    "direction_given_rotation",
     "scale_bounds",
     "robust_scale",
     "register_sift",

@@ -14,12 +14,15 @@ from gprcli.geometry.polygon import horizon_depth
 from gprcli.geometry.pose import Pose
 from gprcli.geometry.upright import rotate_y
 from gprcli.sift import (
+    Matches,
     SiftConfig,
     crop_basis,
     crop_geometry,
     crop_pixels_to_rays,
+    direction_given_rotation,
     extract_features,
     match_descriptors,
+    match_panoramas,
     register_sift,
     render_crop,
     robust_scale,
@@ -198,3 +201,33 @@ def test_extract_features_bearings_are_unit_and_above_the_tripod(pair):
     assert width == 512 and len(feats) > 100
     np.testing.assert_allclose(np.linalg.norm(feats.bearings, axis=1), 1.0, atol=1e-9)
     assert feats.bearings[:, 1].min() > math.sin(math.radians(-70.0))
+
+
+def _bearing_matches(pose: Pose, n: int = 40, outliers: int = 15, seed: int = 0) -> Matches:
+    """Bearings of random points on the walls of BOX in A and in B (B at ``pose``), plus random pairs."""
+    rng = np.random.default_rng(seed)
+    points = np.stack([rng.uniform(*BOX[0], n), rng.uniform(*BOX[1], n), np.full(n, BOX[2, 1])], -1)
+    in_b = rotate_y(points - np.array([pose.translation[0], 0.0, pose.translation[1]]), -pose.rotation_rad)
+    fa = points / np.linalg.norm(points, axis=1, keepdims=True)
+    fb = in_b / np.linalg.norm(in_b, axis=1, keepdims=True)
+    junk = rng.normal(size=(2, outliers, 3))
+    junk /= np.linalg.norm(junk, axis=-1, keepdims=True)
+    return Matches(np.concatenate([fa, junk[0]]), np.concatenate([fb, junk[1]]), n + outliers, n + outliers, 1024)
+
+
+def test_direction_given_rotation_recovers_the_direction_from_a_prior_ten_degrees_off():
+    matches = _bearing_matches(GT)
+    truth = math.degrees(math.atan2(GT.translation[0], GT.translation[1]))
+    phi, inliers = direction_given_rotation(GT.rotation_deg, truth + 10.0, matches)
+    assert phi == pytest.approx(truth, abs=0.05)  # the grid step
+    assert 40 <= inliers < 55
+    # too few matches, or none that fit, keep the prior
+    assert direction_given_rotation(GT.rotation_deg, truth, _bearing_matches(GT, n=3, outliers=0))[0] is None
+    assert direction_given_rotation(GT.rotation_deg, truth, _bearing_matches(GT, n=0, outliers=30))[0] is None
+
+
+def test_register_sift_reuses_given_matches(pair):
+    image_a, image_b = pair
+    matches = match_panoramas(image_a, image_b)
+    blank = np.zeros_like(image_a)  # unused when matches are given
+    assert register_sift(blank, blank, matches=matches) == register_sift(image_a, image_b)

@@ -20,3 +20,23 @@ def test_shipped_weights_load_strictly_and_predict():
     assert pred.floor_v.shape == (2, config.num_queries)
     assert np.isfinite(pred.floor_v).all() and (pred.floor_v > 0).all() and (pred.ceiling_v < 0).all()
     assert isinstance(estimate.registration, Registration)
+
+
+def test_shipped_weights_register_the_examples_within_two_degrees():
+    """The README's pairs: the network's pose refined with the images (rotation and direction)."""
+    import json
+
+    import pytest
+
+    from gprcli.pipeline import register_files
+
+    estimator = Estimator("gprnet")
+    for pair in ("pair1", "pair2", "pair3"):
+        folder = EXAMPLES / pair
+        gt = json.loads((folder / "gt_pose.json").read_text())["a_from_b"]
+        reg = register_files(folder / "a.jpg", folder / "b.jpg", estimator).registration
+        assert reg.ok and reg.extra["manhattan"]["snapped"], pair
+        assert reg.a_from_b.rotation_deg == pytest.approx(gt["rotation_deg"], abs=2.0), pair
+        assert reg.extra["sift_direction"]["change_deg"] is not None, pair
+        direction = np.degrees(np.arctan2(*reg.a_from_b.translation))
+        assert direction == pytest.approx(np.degrees(np.arctan2(*gt["translation"])), abs=2.0), pair

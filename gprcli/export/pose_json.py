@@ -39,6 +39,9 @@ def pose_document(registration: Registration, a: str, b: str, camera_height_m: f
     }
     if "chosen" in reg.extra:  # the auto method: which method's pose this is
         doc["chosen_method"] = reg.extra["chosen"]
+    if "manhattan" in reg.extra:  # the network's pose refined with the images (pipeline.refine_with_images)
+        doc["rotation_snapped"] = bool(reg.extra["manhattan"]["snapped"])
+        doc["direction_from_sift"] = reg.extra.get("sift_direction", {}).get("change_deg") is not None
     if not reg.ok:
         doc["reason"] = reg.reason
     elif not doc["translation_scale_known"]:

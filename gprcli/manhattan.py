@@ -1,0 +1,164 @@
+"""The dominant horizontal wall direction of an upright panorama, from its image edges.
+
+Most rooms are Manhattan: their walls run along two perpendicular directions. Every straight 3D edge
+along a horizontal direction ``d = (sin psi, 0, cos psi)`` (the foot and top of a wall, a door's lintel,
+a skirting board) lies on a great circle of the panorama whose normal ``n`` is perpendicular to ``d``.
+At an image edge pixel, the ray ``p`` and its neighbour along the edge give that normal,
+``n = p x p'``, and so ``n_x sin psi + n_z cos psi = 0``: each pixel votes for one ``psi`` (mod 180 deg).
+Votes are taken mod 90 deg (the two wall directions vote together), weighted by gradient strength; the
+peak of the vote histogram, refined by a circular mean around it, is the room's yaw in this view.
+
+For two views of one room, ``theta = psi_A - psi_B (mod 90 deg)`` (a rotation adds ``theta`` to every
+longitude, ``shared/DESIGN.md`` section 3). That pins the relative rotation to a few tenths of a degree
+where a registration is already within a few degrees of the right 90-degree branch: on 30 synthetic
+validation pairs (seed 8000) ``psi_A - psi_B`` was within 1 deg of the truth for 23 and within 2 deg for 28;
+on the 3 real ZInD sample pairs it was 0.62, 0.04 and 2.66 deg off.
+
+Edges that are vertical in the world (n horizontal) carry no yaw and are left out, as are edges on the
+horizon, whose normal is vertical.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from gprcli.geometry import equirect
+from gprcli.geometry.pose import Pose
+from gprcli.layout import Layout
+from gprcli.registration import RansacConfig, Registration, layout_agreement, refine_pose
+from gprcli.types import Prediction
+
+VOTE_BINS = 900  # bins over the 90-degree period: 0.1 deg each
+PEAK_SIGMA_BINS = 3.0  # Gaussian smoothing of the vote histogram
+PEAK_WINDOW_DEG = 0.8  # half-width of the circular mean around the peak
+MAX_AGREEMENT_DROP = 0.1  # see snap_registration
+
+
+@dataclass(frozen=True)
+class ManhattanFrame:
+    """A view's dominant wall direction.
+
+    Attributes:
+        yaw_deg: longitude (DESIGN section 1) of one wall direction, in [0, 90); the others are this
+            plus multiples of 90 deg.
+        strength: the vote histogram's peak over its mean (1: no dominant direction). Synthetic and real
+            Manhattan rooms measured between about 1.6 and 4.5.
+    """
+
+    yaw_deg: float
+    strength: float
+
+    @property
+    def plan_direction(self) -> float:
+        """The wall direction in plan coordinates (x, y) = (X, Z) (radians, mod 90 deg): the direction
+        (sin yaw, cos yaw) has plan angle 90 deg - yaw."""
+        return math.radians((90.0 - self.yaw_deg) % 90.0)
+
+
+def manhattan_frame(
+    image: np.ndarray,
+    blur_sigma: float | None = None,
+    keep_fraction: float = 0.5,
+) -> ManhattanFrame:
+    """The dominant wall direction of an upright equirectangular image (H, W[, C]), any value range.
+
+    Args:
+        image: panorama, W = 2H.
+        blur_sigma: Gaussian blur in pixels before the gradients (default: W / 400, 2.5 px at 1024 wide);
+            texture and JPEG noise otherwise dominate the gradient directions.
+        keep_fraction: share of pixels, strongest gradients first, that vote.
+    """
+    grey = image.astype(np.float32)
+    if grey.ndim == 3:
+        grey = grey[..., :3] @ np.array([0.299, 0.587, 0.114], np.float32)  # luma of RGB
+    height, width = grey.shape
+    sigma = width / 400.0 if blur_sigma is None else blur_sigma
+    if sigma > 0:
+        grey = cv2.GaussianBlur(grey, (0, 0), sigma)
+    gx = cv2.Sobel(grey, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3)
+    magnitude = np.hypot(gx, gy)
+    if keep_fraction < 1.0:
+        threshold = np.quantile(magnitude, 1.0 - keep_fraction)
+    else:
+        threshold = 0.0
+    rows, cols = np.nonzero(magnitude > max(float(threshold), 1e-12))
+    if len(rows) == 0:
+        return ManhattanFrame(0.0, 1.0)
+    m = magnitude[rows, cols].astype(np.float64)
+    # The edge runs along the image direction perpendicular to the gradient: (dx, dy) = (-gy, gx) / |g|.
+    dx, dy = -gy[rows, cols] / m, gx[rows, cols] / m
+    u = (cols + 0.5) / width
+    v = 2.0 * (rows + 0.5) / height - 1.0
+    step = 0.5  # pixels along the edge
+    p = equirect.uv_to_ray(u, v)
+    q = equirect.uv_to_ray(u + step * dx / width, v + 2.0 * step * dy / height)
+    n = np.cross(p, q)
+    n /= np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
+    horizontal = np.hypot(n[:, 0], n[:, 2])
+    keep = (np.abs(n[:, 1]) > 0.15) & (horizontal > 0.15)  # not a vertical edge, not the horizon
+    if not keep.any():
+        return ManhattanFrame(0.0, 1.0)
+    n, weight = n[keep], m[keep]
+    psi = np.arctan2(-n[:, 2], n[:, 0])  # n_x sin psi + n_z cos psi = 0, mod pi
+    angle = np.mod(4.0 * psi, 2.0 * math.pi)  # mod pi/2, as an angle on the circle
+    hist = np.bincount((angle / (2.0 * math.pi) * VOTE_BINS).astype(int) % VOTE_BINS, weights=weight,
+                       minlength=VOTE_BINS)
+    radius = int(5 * PEAK_SIGMA_BINS)
+    kernel = np.exp(-0.5 * (np.arange(-radius, radius + 1) / PEAK_SIGMA_BINS) ** 2)
+    smooth = np.convolve(np.concatenate([hist[-radius:], hist, hist[:radius]]), kernel, mode="same")
+    smooth = smooth[radius:-radius]
+    peak = (int(np.argmax(smooth)) + 0.5) / VOTE_BINS * 2.0 * math.pi
+    offset = np.mod(angle - peak + math.pi, 2.0 * math.pi) - math.pi
+    near = np.abs(offset) < math.radians(4.0 * PEAK_WINDOW_DEG)
+    peak += math.atan2(float((weight[near] * np.sin(offset[near])).sum()),
+                       float((weight[near] * np.cos(offset[near])).sum()))
+    yaw = math.degrees(peak / 4.0) % 90.0
+    strength = float(smooth.max() / max(smooth.mean(), 1e-12))
+    return ManhattanFrame(yaw, strength)
+
+
+def snap_rotation(rotation_deg: float, frame_a: ManhattanFrame, frame_b: ManhattanFrame) -> tuple[float, float]:
+    """The rotation ``psi_A - psi_B + k 90`` nearest ``rotation_deg`` -> (snapped rotation, change), degrees,
+    the snapped rotation wrapped like :class:`~gprcli.geometry.pose.Pose` to [-180, 180)."""
+    base = frame_a.yaw_deg - frame_b.yaw_deg
+    change = (base - rotation_deg + 45.0) % 90.0 - 45.0
+    snapped = (rotation_deg + change + 180.0) % 360.0 - 180.0
+    return snapped, change
+
+
+def snap_registration(
+    registration: Registration,
+    frame_a: ManhattanFrame,
+    frame_b: ManhattanFrame,
+    layout_a: Layout,
+    layout_b: Layout,
+    prediction: Prediction,
+    config: RansacConfig = RansacConfig(),
+    max_agreement_drop: float = MAX_AGREEMENT_DROP,
+) -> Registration:
+    """A registration with its rotation snapped to the views' wall directions (:func:`snap_rotation`).
+
+    The translation is then refit to the layouts' outlines with the rotation held
+    (:func:`~gprcli.registration.refine_pose`). The snapped pose is kept unless it fits the layouts
+    clearly worse (its :func:`~gprcli.registration.layout_agreement` more than ``max_agreement_drop``
+    below the pose it replaces): in a room that is not Manhattan the two views' dominant directions need
+    not be the same walls. ``extra["manhattan"]`` records the yaws, the change and whether it was kept.
+    """
+    if not registration.ok:
+        return registration
+    pose = registration.a_from_b
+    rotation, change = snap_rotation(pose.rotation_deg, frame_a, frame_b)
+    snapped, _ = refine_pose(Pose(rotation, pose.translation), layout_a, layout_b, prediction, config,
+                             fix_rotation=True)
+    before = layout_agreement(pose, layout_a, layout_b, prediction, config)
+    after = layout_agreement(snapped, layout_a, layout_b, prediction, config)
+    kept = after >= before - max_agreement_drop
+    info = {"yaw_a_deg": frame_a.yaw_deg, "yaw_b_deg": frame_b.yaw_deg, "change_deg": change, "snapped": kept}
+    return dataclasses.replace(registration, a_from_b=snapped if kept else pose,
+                               extra={**registration.extra, "manhattan": info})

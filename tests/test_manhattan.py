@@ -1,0 +1,116 @@
+import dataclasses
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from gprcli.geometry import equirect as eq
+from gprcli.geometry.pose import Pose
+from gprcli.manhattan import ManhattanFrame, manhattan_frame, snap_registration, snap_rotation
+from gprcli.registration import RansacConfig, register_prediction
+from tests.test_registration import GT, pose_error, two_views
+
+
+def box_panorama(yaw_deg: float, camera=(0.7, -0.4), half=(2.5, 1.8), width=1024) -> np.ndarray:
+    """An upright panorama (RGB float) of a box room whose walls run along longitude ``yaw_deg`` and
+    ``yaw_deg + 90``; each wall, the floor and the ceiling a different grey. Rendered at twice the size
+    and area-averaged, so the edges are antialiased."""
+    big = 2 * width
+    cols, rows = np.meshgrid(np.arange(big), np.arange(big // 2))
+    ray = eq.uv_to_ray(eq.column_to_u(cols, big), eq.row_to_v(rows, big // 2))
+    psi = math.radians(yaw_deg)
+    axes = [np.array([math.sin(psi), 0.0, math.cos(psi)]), np.array([math.cos(psi), 0.0, -math.sin(psi)])]
+    hits = []  # distance along the ray to each of the six planes (inf if behind)
+    for axis, c, h in zip(axes, camera, half, strict=True):
+        a = ray @ axis
+        with np.errstate(divide="ignore"):
+            hits.append(np.where(a > 0, (h - c) / a, np.inf))
+            hits.append(np.where(a < 0, (-h - c) / a, np.inf))
+    with np.errstate(divide="ignore"):
+        hits.append(np.where(ray[..., 1] < 0, -1.0 / ray[..., 1], np.inf))  # floor, camera height 1
+        hits.append(np.where(ray[..., 1] > 0, 1.6 / ray[..., 1], np.inf))  # ceiling
+    surface = np.argmin(np.stack(hits), axis=0)
+    grey = np.array([0.80, 0.55, 0.70, 0.45, 0.25, 0.95], np.float32)[surface]
+    grey = cv2.resize(grey, (width, width // 2), interpolation=cv2.INTER_AREA)
+    return np.repeat(grey[..., None], 3, axis=-1)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 17.5, 62.3, 89.4])
+def test_wall_direction_of_a_rendered_box_room(yaw):
+    frame = manhattan_frame(box_panorama(yaw))
+    assert abs((frame.yaw_deg - yaw + 45.0) % 90.0 - 45.0) < 0.2
+    assert 0.0 <= frame.yaw_deg < 90.0
+    assert frame.strength > 3.0
+
+
+def test_rolling_the_image_turns_the_wall_direction_with_it():
+    image = box_panorama(20.0)
+    beta = 360.0 * 88 / 1024  # 88 columns: rolling right by beta adds beta to every longitude (DESIGN 1)
+    before, after = manhattan_frame(image), manhattan_frame(eq.roll_image(image, math.radians(beta)))
+    assert abs((after.yaw_deg - before.yaw_deg - beta + 45.0) % 90.0 - 45.0) < 0.2
+
+
+def test_a_blank_image_has_no_dominant_direction():
+    frame = manhattan_frame(np.full((256, 512, 3), 0.5, np.float32))
+    assert frame.strength == 1.0
+
+
+def test_snap_rotation_known_values():
+    a, b = ManhattanFrame(10.0, 3.0), ManhattanFrame(25.0, 3.0)  # theta = -15 + k 90
+    assert snap_rotation(70.0, a, b) == pytest.approx((75.0, 5.0))
+    assert snap_rotation(-100.0, a, b) == pytest.approx((-105.0, -5.0))
+    assert snap_rotation(-15.0, a, b) == pytest.approx((-15.0, 0.0))
+    snapped, change = snap_rotation(-176.0, ManhattanFrame(0.0, 3.0), ManhattanFrame(5.0, 3.0))
+    assert (snapped, change) == pytest.approx((175.0, -9.0))  # -185 wrapped into [-180, 180)
+
+
+def _frames_of_two_views(a_from_b: Pose, error_b: float = 0.0):
+    """Wall directions of the hand-made L room (axis-aligned in A) in both views: psi_A - psi_B = theta."""
+    return ManhattanFrame(0.0, 3.0), ManhattanFrame((-a_from_b.rotation_deg + error_b) % 90.0, 3.0)
+
+
+def test_snap_registration_recovers_the_exact_pose_from_a_rotation_a_few_degrees_off():
+    layout_a, layout_b, pred = two_views("L")
+    exact = register_prediction(layout_a, layout_b, pred, RansacConfig(refine_iterations=0))
+    off = dataclasses.replace(exact, a_from_b=Pose(GT.rotation_deg + 4.0, exact.a_from_b.translation))
+    snapped = snap_registration(off, *_frames_of_two_views(GT), layout_a, layout_b, pred)
+    rot_err, t_err = pose_error(snapped.a_from_b, GT)
+    assert rot_err < 1e-6 and t_err < 3e-3
+    info = snapped.extra["manhattan"]
+    assert info["snapped"] and info["change_deg"] == pytest.approx(-4.0)
+
+
+def test_snap_registration_keeps_the_pose_when_the_walls_disagree_with_the_layouts():
+    layout_a, layout_b, pred = two_views("L")
+    exact = register_prediction(layout_a, layout_b, pred, RansacConfig(refine_iterations=0))
+    # frames whose directions are 30 deg apart from the truth: the snapped pose fits the outlines far worse
+    kept = snap_registration(exact, *_frames_of_two_views(GT, error_b=30.0), layout_a, layout_b, pred)
+    assert not kept.extra["manhattan"]["snapped"]
+    assert kept.a_from_b == exact.a_from_b
+    failed = dataclasses.replace(exact, status="failed")
+    assert snap_registration(failed, *_frames_of_two_views(GT), layout_a, layout_b, pred) is failed
+
+
+def test_plan_direction_is_the_wall_direction_in_plan_coordinates():
+    for yaw in (0.0, 30.0, 71.5):
+        wall = (math.sin(math.radians(yaw)), math.cos(math.radians(yaw)))  # (X, Z) of longitude yaw
+        plan_angle = math.atan2(wall[1], wall[0])
+        got = ManhattanFrame(yaw, 3.0).plan_direction
+        assert abs((math.degrees(got - plan_angle) + 45.0) % 90.0 - 45.0) < 1e-9
+        assert 0.0 <= got < math.pi / 2
+
+
+def test_a_manhattan_layout_along_the_measured_direction_is_the_room():
+    from gprcli.geometry.polygon import iou
+    from gprcli.layout import LayoutConfig, layout_from_boundaries
+    from tests.helpers import boundaries, room
+
+    polygon = room("L", degrees=23.0)  # walls at longitude 23 deg and 113 deg
+    u, ceiling_v, floor_v = boundaries(polygon, 1.7)
+    direction = ManhattanFrame(23.0, 3.0).plan_direction
+    layout = layout_from_boundaries(ceiling_v, floor_v, u, LayoutConfig(manhattan=True), direction)
+    assert iou(layout.polygon, polygon) > 0.99
+    edges = np.diff(np.vstack([layout.polygon, layout.polygon[:1]]), axis=0)
+    angles = np.degrees(np.arctan2(edges[:, 1], edges[:, 0]) - direction)
+    np.testing.assert_allclose((angles + 45.0) % 90.0 - 45.0, 0.0, atol=1e-6)

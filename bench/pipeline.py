@@ -43,7 +43,13 @@ def main() -> None:
     from gprcli.fusion import fuse
     from gprcli.geometry.pose import Pose
     from gprcli.image import read_panorama, resize_panorama
-    from gprcli.pipeline import Estimator, layouts_from_prediction
+    from gprcli.pipeline import (
+        Estimator,
+        PairEstimate,
+        feature_image,
+        layouts_from_prediction,
+        refine_with_images,
+    )
     from gprcli.registration import register_prediction
 
     a, b = (Path(p) for p in args.images[:2])
@@ -53,14 +59,24 @@ def main() -> None:
     load = time.perf_counter() - start
     size = estimator.input_size
     rows = [("model load (in process)", load)]
-    t, (ia, ib) = timed(lambda: tuple(resize_panorama(read_panorama(p), size) for p in (a, b)), args.repeat)
+    def decode():
+        originals = [read_panorama(p) for p in (a, b)]
+        return [resize_panorama(im, size) for im in originals], [feature_image(im) for im in originals]
+
+    t, ((ia, ib), (fa, fb)) = timed(decode, args.repeat)
     rows.append(("decode + resize both images", t))
+    t, frames = timed(lambda: (estimator.wall_frame(fa), estimator.wall_frame(fb)), args.repeat)
+    rows.append(("wall directions (both images)", t))
     t, pred = timed(lambda: estimator.predict(ia, ib), args.repeat)
     rows.append(("network forward", t))
-    t, (la, lb) = timed(lambda: layouts_from_prediction(pred, estimator.layout_config), args.repeat)
+    t, (la, lb) = timed(lambda: layouts_from_prediction(pred, estimator.layout_config, frames), args.repeat)
     rows.append(("layouts from boundaries", t))
     t, reg = timed(lambda: register_prediction(la, lb, pred, estimator.ransac_config), args.repeat)
     rows.append(("registration (RANSAC + refit)", t))
+    if reg.ok:
+        network = PairEstimate(la, lb, pred, reg)
+        t, (reg, _) = timed(lambda: refine_with_images(network, frames, fa, fb, estimator.ransac_config), args.repeat)
+        rows.append(("image refinement (snap + SIFT)", t))
     pose = reg.a_from_b if reg.ok else Pose.identity()
     t, plan = timed(lambda: fuse([la, lb], [Pose.identity(), pose]), args.repeat)
     rows.append(("fusion", t))

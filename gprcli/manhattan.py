@@ -10,9 +10,10 @@ peak of the vote histogram, refined by a circular mean around it, is the room's 
 
 For two views of one room, ``theta = psi_A - psi_B (mod 90 deg)`` (a rotation adds ``theta`` to every
 longitude, ``shared/DESIGN.md`` section 3). That pins the relative rotation to a few tenths of a degree
-where a registration is already within a few degrees of the right 90-degree branch: on 30 synthetic
-validation pairs (seed 8000) ``psi_A - psi_B`` was within 1 deg of the truth for 23 and within 2 deg for 28;
-on the 3 real ZInD sample pairs it was 0.62, 0.04 and 2.66 deg off.
+where a registration is already on the right 90-degree branch (within 45 deg): on 100 synthetic
+validation pairs (seed 8000, 1024x512) ``psi_A - psi_B`` was off the truth by 0.68 deg (median), under 1 deg
+for 70 and under 2 deg for 95, at most 5.1 deg; on the 3 real ZInD sample pairs by 0.62, 0.31 and 0.96 deg.
+The network alone was 2.4 deg off (median) on those synthetic pairs.
 
 Edges that are vertical in the world (n horizontal) carry no yaw and are left out, as are edges on the
 horizon, whose normal is vertical.
@@ -63,7 +64,7 @@ class ManhattanFrame:
 def manhattan_frame(
     image: np.ndarray,
     blur_sigma: float | None = None,
-    keep_fraction: float = 0.5,
+    keep_fraction: float = 0.25,
 ) -> ManhattanFrame:
     """The dominant wall direction of an upright equirectangular image (H, W[, C]), any value range.
 
@@ -92,14 +93,18 @@ def manhattan_frame(
         return ManhattanFrame(0.0, 1.0)
     m = magnitude[rows, cols].astype(np.float64)
     # The edge runs along the image direction perpendicular to the gradient: (dx, dy) = (-gy, gx) / |g|.
+    # On the sphere that is a = cos(lat) dlon along east and b = dlat along north (one pixel is the same
+    # angle both ways, W = 2H), and the normal of the great circle through the ray along it is
+    # a * north - b * east (unit length over sqrt(a^2 + b^2)).
     dx, dy = -gy[rows, cols] / m, gx[rows, cols] / m
-    u = (cols + 0.5) / width
-    v = 2.0 * (rows + 0.5) / height - 1.0
-    step = 0.5  # pixels along the edge
-    p = equirect.uv_to_ray(u, v)
-    q = equirect.uv_to_ray(u + step * dx / width, v + 2.0 * step * dy / height)
-    n = np.cross(p, q)
-    n /= np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
+    lon = equirect.u_to_lon((cols + 0.5) / width)
+    lat = equirect.v_to_lat(2.0 * (rows + 0.5) / height - 1.0)
+    sin_lon, cos_lon, sin_lat, cos_lat = np.sin(lon), np.cos(lon), np.sin(lat), np.cos(lat)
+    a, b = cos_lat * dx, -dy  # rows grow downwards, latitude upwards
+    norm = np.maximum(np.hypot(a, b), 1e-12)
+    # east = (cos lon, 0, -sin lon), north = (-sin lat sin lon, cos lat, -sin lat cos lon)
+    n = np.stack([-a * sin_lat * sin_lon - b * cos_lon, a * cos_lat, -a * sin_lat * cos_lon + b * sin_lon], -1)
+    n /= norm[:, None]
     horizontal = np.hypot(n[:, 0], n[:, 2])
     keep = (np.abs(n[:, 1]) > 0.15) & (horizontal > 0.15)  # not a vertical edge, not the horizon
     if not keep.any():

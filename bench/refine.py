@@ -1,0 +1,77 @@
+"""Benchmark: what each step of the image refinement adds, on ZInD-format pairs.
+
+``python bench/refine.py --data ROOT [--limit 100] [--weights W]`` predicts each pair once, measures both
+views' wall directions and SIFT matches once, then scores the same predictions through:
+
+1. ``network``: RANSAC and the outline refinement alone (``--no-refine``), raw layouts;
+2. ``+ rotation snap``: the rotation snapped to the wall directions, the translation refit;
+3. ``+ SIFT direction``: the translation's direction from SIFT with the rotation held (the default);
+4. ``+ manhattan layout``: as 3, with ``--layout manhattan`` along the measured wall directions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+import torch
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--data", required=True)
+    parser.add_argument("--limit", type=int, default=100)
+    parser.add_argument("--weights", default=None)
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    from gprcli.data.zind import find_pairs, load_root
+    from gprcli.evaluate import score_pair
+    from gprcli.image import read_panorama, resize_panorama
+    from gprcli.layout import LayoutConfig
+    from gprcli.manhattan import manhattan_frame, snap_registration
+    from gprcli.metrics import aggregate
+    from gprcli.pipeline import (
+        Estimator,
+        PairEstimate,
+        estimate_from_prediction,
+        feature_image,
+        refine_with_images,
+    )
+
+    pairs = find_pairs(load_root(Path(args.data)))[: args.limit]
+    estimator = Estimator("gprnet", args.weights)
+    raw, manhattan = LayoutConfig(manhattan=False), LayoutConfig(manhattan=True)
+    rows = {name: [] for name in ("network", "+ rotation snap", "+ SIFT direction", "+ manhattan layout")}
+    for k, pair in enumerate(pairs):
+        originals = [read_panorama(p) for p in (pair.a.image_path, pair.b.image_path)]
+        images = [resize_panorama(im, estimator.input_size) for im in originals]
+        full = [feature_image(im) for im in originals]
+        prediction = estimator.predict(*images)
+        frames = tuple(manhattan_frame(f) for f in full)
+        network = estimate_from_prediction(prediction, raw)
+        rows["network"].append(score_pair(pair, network, 0.0))
+        reg = snap_registration(network.registration, *frames, network.layout_a, network.layout_b, prediction)
+        rows["+ rotation snap"].append(score_pair(pair, dataclasses.replace(network, registration=reg), 0.0))
+        reg, _ = refine_with_images(network, frames, *full)
+        rows["+ SIFT direction"].append(score_pair(pair, dataclasses.replace(network, registration=reg), 0.0))
+        layouts = estimate_from_prediction(prediction, manhattan, frames=frames)
+        rows["+ manhattan layout"].append(
+            score_pair(pair, PairEstimate(layouts.layout_a, layouts.layout_b, prediction, reg), 0.0)
+        )
+        print(f"\r{k + 1}/{len(pairs)}", end="", file=sys.stderr, flush=True)
+    print(file=sys.stderr)
+    print(f"python bench/refine.py {' '.join(sys.argv[1:])}")
+    print(f"{'':22s} {'R@5':>6s} {'R@10':>6s} {'T@5':>6s} {'T@10':>6s} {'rot med':>8s} {'dir med':>8s} "
+          f"{'IoU2D':>6s} {'IoU3D':>6s} {'failed':>7s}")
+    for name, results in rows.items():
+        a = aggregate(results)
+        print(f"{name:22s} {a['R_mAA@5']:6.3f} {a['R_mAA@10']:6.3f} {a['T_mAA@5']:6.3f} {a['T_mAA@10']:6.3f} "
+              f"{a['rot_err_median']:8.2f} {a['trans_err_median']:8.2f} {a['iou2d_visible']:6.3f} "
+              f"{a['iou3d_visible']:6.3f} {a['failed']:4d}/{a['pairs']}")
+
+
+if __name__ == "__main__":
+    main()

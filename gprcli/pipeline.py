@@ -1,7 +1,9 @@
 """The user-facing chain: images -> Prediction -> Layout per view -> Pose -> FloorPlan.
 
 Methods that register a pair:
-- ``gprnet``: the network predicts boundaries, correspondence and covisibility; RANSAC gives the pose.
+- ``gprnet``: the network predicts boundaries, correspondence and covisibility; RANSAC gives the pose,
+  which is then refined with the images (:func:`refine_with_images`, off with ``refine=False``): the
+  rotation snapped to the views' wall directions, the translation's direction from SIFT matches.
 - ``sift``: the network's boundaries give the layouts; SIFT bearings give the pose (:mod:`gprcli.sift`),
   the layouts give the translation's length.
 - ``auto``: both of the above, and the pose under which more of the two layouts' co-visible boundary
@@ -351,7 +353,7 @@ def _same_image(a: np.ndarray, b: np.ndarray) -> bool:
 def read_inputs(
     paths: list[str | os.PathLike], estimator: Estimator
 ) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Read every panorama at the network's size and at ``FEATURE_SIZE``; a bad file raises
+    """Read every panorama at the network's size and as a :func:`feature_image`; a bad file raises
     :class:`InputError` naming it before any work is done."""
     originals = [read_panorama(p) for p in paths]  # every file checked before the model loads
     images = [resize_panorama(im, estimator.input_size) for im in originals]

@@ -207,3 +207,16 @@ def test_register_auto_picks_a_method_and_says_which(pair, tiny_weights, oracle_
     assert doc["method"] == "auto" and doc["chosen_method"] in ("gprnet", "sift")
     rot = doc["a_from_b"]["rotation_deg"]
     assert abs((rot - pair.a_from_b.rotation_deg + 180) % 360 - 180) < 1.0
+
+
+def test_register_refines_with_the_images_unless_told_not_to(tmp_path):
+    examples = Path(__file__).resolve().parents[1] / "examples" / "pair1"
+    docs = {}
+    for flag in ("--refine", "--no-refine"):
+        out = tmp_path / f"{flag}.json"
+        result = invoke("register", examples / "a.jpg", examples / "b.jpg", "-o", out, flag)
+        assert result.exit_code == 0, result.output
+        docs[flag] = json.loads(out.read_text())
+    assert docs["--refine"]["rotation_snapped"] is True and docs["--refine"]["direction_from_sift"] is True
+    assert "rotation_snapped" not in docs["--no-refine"]
+    assert docs["--refine"]["a_from_b"] != docs["--no-refine"]["a_from_b"]

@@ -98,7 +98,7 @@ def _layout_config(layout: str) -> LayoutConfig:
 def eval_command(
     zind: Path = typer.Option(..., "--zind", help="ZInD root: one tour folder or a folder of tours."),
     method: str = typer.Option(
-        "gprnet", help="gprnet, sift, auto or oracle (ground-truth targets through the same chain)."
+        "auto", help="auto (the default), gprnet, sift or oracle (ground-truth targets through the same chain)."
     ),
     split: str | None = typer.Option(None, help="train, val or test (needs zind_partition.json)."),
     limit: int | None = typer.Option(None, min=1, help="Evaluate at most this many pairs."),
@@ -292,7 +292,9 @@ def register_command(
     a: Path = typer.Argument(..., help="Panorama A (the reference frame)."),
     b: Path = typer.Argument(..., help="Panorama B."),
     output: Path | None = typer.Option(None, "-o", "--output", help="Write the pose JSON here."),
-    method: str = typer.Option("gprnet", help="gprnet, sift or auto (the better-supported of the two)."),
+    method: str = typer.Option(
+        "auto", help="auto (the network's and SIFT's poses, the better-supported of the two), gprnet or sift."
+    ),
     weights: Path | None = typer.Option(None, help="Checkpoint (default: the shipped weights)."),
     camera_height: float = typer.Option(1.6, "--camera-height", min=0.01, help="Camera height in metres."),
     layout: str = typer.Option(DEFAULT_LAYOUT, help="Per-view polygon: raw or manhattan."),
@@ -318,7 +320,8 @@ def register_command(
             typer.echo(f"pose written to {output} (status: failed)")
         raise typer.Exit(EXIT_FAILED)
     tx, tz = reg.a_from_b.translation
-    typer.echo(f"B in A's frame ({method}):")
+    chosen = f": {doc['chosen_method']}'s pose" if "chosen_method" in doc else ""
+    typer.echo(f"B in A's frame ({method}{chosen}):")
     typer.echo(f"  rotation     {reg.a_from_b.rotation_deg:8.2f} deg")
     if doc["translation_scale_known"]:
         mx, mz = doc["translation_m"]
@@ -346,7 +349,9 @@ def reconstruct_command(
         ..., help="Two or more panoramas of one room; the first is the reference."
     ),
     output: Path = typer.Option(..., "-o", "--output", help="Mesh file: .obj, .glb or .ply."),
-    method: str = typer.Option("gprnet", help="gprnet, sift or auto (the better-supported of the two)."),
+    method: str = typer.Option(
+        "auto", help="auto (the network's and SIFT's poses, the better-supported of the two), gprnet or sift."
+    ),
     weights: Path | None = typer.Option(None, help="Checkpoint (default: the shipped weights)."),
     camera_height: float | None = typer.Option(
         None,

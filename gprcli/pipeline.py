@@ -8,8 +8,9 @@ Methods that register a pair:
   the layouts give the translation's length.
 - ``auto``: both of the above, and the pose under which more of the two layouts' co-visible boundary
   points land on each other's outline (:func:`~gprcli.registration.layout_agreement`) wins; the network
-  where it alone registers, SIFT where it alone does. It beats either alone on synthetic test pairs; on
-  the 3 real ZInD sample pairs it always chose the network (``docs/model_card.md``).
+  where it alone registers, SIFT where it alone does. The CLI's default: on 100 synthetic validation
+  pairs it beat the refined network (R-mAA@10 0.940 against 0.935, T-mAA@10 0.919 against 0.899); on the
+  3 real ZInD sample pairs it kept the network's pose (``docs/model_card.md``).
 - ``oracle`` (evaluation only): ground-truth per-column targets fed through the same code as a model's.
 """
 
@@ -128,7 +129,7 @@ def refine_with_images(
 
     reg = snap_registration(network.registration, *frames, network.layout_a, network.layout_b,
                             network.prediction, config)
-    if not reg.extra["manhattan"]["snapped"]:
+    if not reg.ok or not reg.extra["manhattan"]["snapped"]:
         return reg, None
     matches = match_panoramas(full_a, full_b)
     pose = reg.a_from_b

@@ -47,7 +47,8 @@ def test_register_writes_pose_json(pair, tiny_weights, oracle_predict, tmp_path)
     result = invoke("register", pair.a.image_path, pair.b.image_path, "-o", out, "--weights", tiny_weights)
     assert result.exit_code == 0, result.output
     doc = json.loads(out.read_text())
-    assert doc["format"] == "gpr-pose/1" and doc["status"] == "ok" and doc["method"] == "gprnet"
+    assert doc["format"] == "gpr-pose/1" and doc["status"] == "ok" and doc["method"] == "auto"
+    assert doc["chosen_method"] in ("gprnet", "sift")  # the default method, auto, says which it kept
     rot = doc["a_from_b"]["rotation_deg"]
     assert abs((rot - pair.a_from_b.rotation_deg + 180) % 360 - 180) < 1.0
     np.testing.assert_allclose(doc["a_from_b"]["translation"], pair.a_from_b.translation, atol=0.05)
@@ -214,7 +215,7 @@ def test_register_refines_with_the_images_unless_told_not_to(tmp_path):
     docs = {}
     for flag in ("--refine", "--no-refine"):
         out = tmp_path / f"{flag}.json"
-        result = invoke("register", examples / "a.jpg", examples / "b.jpg", "-o", out, flag)
+        result = invoke("register", examples / "a.jpg", examples / "b.jpg", "-o", out, "--method", "gprnet", flag)
         assert result.exit_code == 0, result.output
         docs[flag] = json.loads(out.read_text())
     assert docs["--refine"]["rotation_snapped"] is True and docs["--refine"]["direction_from_sift"] is True

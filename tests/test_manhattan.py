@@ -114,3 +114,14 @@ def test_a_manhattan_layout_along_the_measured_direction_is_the_room():
     edges = np.diff(np.vstack([layout.polygon, layout.polygon[:1]]), axis=0)
     angles = np.degrees(np.arctan2(edges[:, 1], edges[:, 0]) - direction)
     np.testing.assert_allclose((angles + 45.0) % 90.0 - 45.0, 0.0, atol=1e-6)
+
+
+def test_refine_with_images_passes_a_failed_registration_through():
+    from gprcli.pipeline import PairEstimate, refine_with_images
+    from gprcli.registration import Registration
+
+    layout_a, layout_b, pred = two_views("L")
+    failed = Registration.failed("no column is predicted co-visible")
+    image = box_panorama(10.0, width=512)
+    network = PairEstimate(layout_a, layout_b, pred, failed)
+    assert refine_with_images(network, _frames_of_two_views(GT), image, image) == (failed, None)

@@ -48,7 +48,7 @@ class ManhattanFrame:
         yaw_deg: longitude (DESIGN section 1) of one wall direction, in [0, 90); the others are this
             plus multiples of 90 deg.
         strength: the vote histogram's peak over its mean (1: no dominant direction). Synthetic and real
-            Manhattan rooms measured between about 1.6 and 4.5.
+            Manhattan rooms measured between about 1.6 and 6.
     """
 
     yaw_deg: float

@@ -42,12 +42,11 @@ def main() -> None:
     from gprcli.export import write_all
     from gprcli.fusion import fuse
     from gprcli.geometry.pose import Pose
-    from gprcli.image import read_panorama, resize_panorama
     from gprcli.pipeline import (
         Estimator,
         PairEstimate,
-        feature_image,
         layouts_from_prediction,
+        read_inputs,
         refine_with_images,
     )
     from gprcli.registration import register_prediction
@@ -57,13 +56,8 @@ def main() -> None:
     estimator = Estimator("gprnet", args.weights)
     estimator.model  # noqa: B018
     load = time.perf_counter() - start
-    size = estimator.input_size
     rows = [("model load (in process)", load)]
-    def decode():
-        originals = [read_panorama(p) for p in (a, b)]
-        return [resize_panorama(im, size) for im in originals], [feature_image(im) for im in originals]
-
-    t, ((ia, ib), (fa, fb)) = timed(decode, args.repeat)
+    t, ((ia, ib), (fa, fb)) = timed(lambda: read_inputs([a, b], estimator), args.repeat)
     rows.append(("decode + resize both images", t))
     t, frames = timed(lambda: (estimator.wall_frame(fa), estimator.wall_frame(fb)), args.repeat)
     rows.append(("wall directions (both images)", t))

@@ -29,7 +29,6 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     from gprcli.data.zind import find_pairs, load_root
     from gprcli.evaluate import score_pair
-    from gprcli.image import read_panorama, resize_panorama
     from gprcli.layout import LayoutConfig
     from gprcli.manhattan import manhattan_frame, snap_registration
     from gprcli.metrics import aggregate
@@ -37,7 +36,7 @@ def main() -> None:
         Estimator,
         PairEstimate,
         estimate_from_prediction,
-        feature_image,
+        read_inputs,
         refine_with_images,
     )
 
@@ -46,9 +45,7 @@ def main() -> None:
     raw, manhattan = LayoutConfig(manhattan=False), LayoutConfig(manhattan=True)
     rows = {name: [] for name in ("network", "+ rotation snap", "+ SIFT direction", "+ manhattan layout")}
     for k, pair in enumerate(pairs):
-        originals = [read_panorama(p) for p in (pair.a.image_path, pair.b.image_path)]
-        images = [resize_panorama(im, estimator.input_size) for im in originals]
-        full = [feature_image(im) for im in originals]
+        images, full = read_inputs([pair.a.image_path, pair.b.image_path], estimator)
         prediction = estimator.predict(*images)
         frames = tuple(manhattan_frame(f) for f in full)
         network = estimate_from_prediction(prediction, raw)

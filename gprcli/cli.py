@@ -31,6 +31,10 @@ from gprcli.layout import LayoutConfig
 from gprcli.metrics import AGGREGATE_KEYS
 
 DEFAULT_LAYOUT = "raw"
+REFINE_OPTION = typer.Option(True, help="Refine the network's pose with the images: wall directions and SIFT matches.")
+METHOD_OPTION = typer.Option(
+    "auto", help="auto (the network's and SIFT's poses, the better-supported of the two), gprnet or sift."
+)
 
 app = typer.Typer(
     name="gpr",
@@ -105,9 +109,7 @@ def eval_command(
     weights: Path | None = typer.Option(None, help="Checkpoint (default: the shipped weights)."),
     columns: int = typer.Option(256, min=8, help="Columns of the oracle's targets."),
     layout: str = typer.Option(DEFAULT_LAYOUT, help="Per-view polygon: raw or manhattan."),
-    refine: bool = typer.Option(
-        True, help="Refine the network's pose with the images: wall directions and SIFT matches."
-    ),
+    refine: bool = REFINE_OPTION,
     require_images: bool = typer.Option(
         True,
         help="Skip panoramas without an image (the protocol). --no-require-images lets oracle use every pair.",
@@ -292,15 +294,11 @@ def register_command(
     a: Path = typer.Argument(..., help="Panorama A (the reference frame)."),
     b: Path = typer.Argument(..., help="Panorama B."),
     output: Path | None = typer.Option(None, "-o", "--output", help="Write the pose JSON here."),
-    method: str = typer.Option(
-        "auto", help="auto (the network's and SIFT's poses, the better-supported of the two), gprnet or sift."
-    ),
+    method: str = METHOD_OPTION,
     weights: Path | None = typer.Option(None, help="Checkpoint (default: the shipped weights)."),
     camera_height: float = typer.Option(1.6, "--camera-height", min=0.01, help="Camera height in metres."),
     layout: str = typer.Option(DEFAULT_LAYOUT, help="Per-view polygon: raw or manhattan."),
-    refine: bool = typer.Option(
-        True, help="Refine the network's pose with the images: wall directions and SIFT matches."
-    ),
+    refine: bool = REFINE_OPTION,
 ) -> None:
     """Relative pose of B in A's frame: rotation, translation, inliers and confidence."""
     from gprcli.export.pose_json import pose_document, write_pose_json
@@ -349,9 +347,7 @@ def reconstruct_command(
         ..., help="Two or more panoramas of one room; the first is the reference."
     ),
     output: Path = typer.Option(..., "-o", "--output", help="Mesh file: .obj, .glb or .ply."),
-    method: str = typer.Option(
-        "auto", help="auto (the network's and SIFT's poses, the better-supported of the two), gprnet or sift."
-    ),
+    method: str = METHOD_OPTION,
     weights: Path | None = typer.Option(None, help="Checkpoint (default: the shipped weights)."),
     camera_height: float | None = typer.Option(
         None,
@@ -360,9 +356,7 @@ def reconstruct_command(
         help="Camera height in metres (default 1.6 m, stated in the files).",
     ),
     layout: str = typer.Option(DEFAULT_LAYOUT, help="Per-view polygon: raw or manhattan."),
-    refine: bool = typer.Option(
-        True, help="Refine the network's pose with the images: wall directions and SIFT matches."
-    ),
+    refine: bool = REFINE_OPTION,
     svg: str | None = typer.Option(None, help="SVG plan path (default: beside the mesh)."),
     dxf: str | None = typer.Option(None, help="DXF plan path (default: beside the mesh)."),
     json_path: str | None = typer.Option(None, "--json", help="Room JSON path (default: beside the mesh)."),

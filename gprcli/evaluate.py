@@ -25,7 +25,6 @@ from gprcli.errors import GprError, InputError
 from gprcli.fusion import fuse
 from gprcli.geometry.polygon import from_shapely, largest_polygon, to_shapely
 from gprcli.geometry.pose import Pose
-from gprcli.image import read_panorama, resize_panorama
 from gprcli.layout import LayoutConfig
 from gprcli.metrics import (
     PairResult,
@@ -36,7 +35,7 @@ from gprcli.metrics import (
     translation_error,
     translation_error_deg,
 )
-from gprcli.pipeline import Estimator, PairEstimate, estimate_from_prediction, feature_image
+from gprcli.pipeline import Estimator, PairEstimate, estimate_from_prediction, read_inputs
 from gprcli.registration import RansacConfig
 
 log = logging.getLogger(__name__)
@@ -127,9 +126,7 @@ def evaluate(
             else:
                 if pair.a.image_path is None or pair.b.image_path is None:
                     raise InputError(f"{pair.key}: images missing")
-                originals = [read_panorama(p) for p in (pair.a.image_path, pair.b.image_path)]  # decoded once
-                images = [resize_panorama(im, estimator.input_size) for im in originals]
-                full = [feature_image(im) for im in originals]
+                images, full = read_inputs([pair.a.image_path, pair.b.image_path], estimator)
                 estimate = estimator.estimate(*images, *full)
             seconds = time.perf_counter() - start
             results.append(score_pair(pair, estimate, seconds))

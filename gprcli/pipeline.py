@@ -45,7 +45,7 @@ WEIGHTS_DIR = Path(__file__).parent / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "gprnet-lite0.safetensors"
 METHODS = ("gprnet", "sift", "auto")
 FEATURE_SIZE = (1024, 512)  # (W, H) at most: SIFT matches and the wall directions are measured at this size
-SNAP_MIN_WIDTH = 512  # narrower images give wall directions too coarse to snap to (4 deg off at 256 wide)
+SNAP_MIN_WIDTH = 512  # narrower images give wall directions too coarse to snap to (4 deg off on a 256-wide pair)
 
 
 @dataclass(frozen=True)

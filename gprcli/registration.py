@@ -167,9 +167,7 @@ def ransac_rigid(
     t = points_a[i[usable]] - np.stack([bi[:, 0] * c + bi[:, 1] * s, -bi[:, 0] * s + bi[:, 1] * c], -1)
 
     norm_res = _residuals(theta, t, points_a, points_b) / scale[None]
-    # MSAC score: inliers count by how well they fit, outliers by the threshold.
-    cost = (np.minimum(norm_res, config.threshold) ** 2 * w[None]).sum(1)
-    best = int(np.argmin(cost))
+    best = int(np.argmin(msac_cost(norm_res, w, config.threshold)))
     inlier = norm_res[best] < config.threshold
 
     pose = None
@@ -213,6 +211,11 @@ def ransac_rigid(
         confidence_score(n_in, m, w[inlier]),
         method,
     )
+
+
+def msac_cost(residuals: np.ndarray, weights: np.ndarray, threshold: float) -> np.ndarray:
+    """MSAC score over the last axis: inliers count by how well they fit, outliers by the threshold."""
+    return (np.minimum(residuals, threshold) ** 2 * weights).sum(-1)
 
 
 def normalised_residuals(pose: Pose, points_a: np.ndarray, points_b: np.ndarray, min_scale: float) -> np.ndarray:
@@ -428,11 +431,9 @@ def register_prediction(
         before = normalised_residuals(reg.a_from_b, points_a, points_b, config.min_scale)
         keep = before < config.threshold
         after = normalised_residuals(pose, points_a[keep], points_b[keep], config.min_scale)
-
-        def cost(res: np.ndarray) -> float:
-            return float((np.minimum(res, config.threshold) ** 2 * weights[keep]).sum())
-
-        refined = cost(after) <= config.refine_cost_ratio * cost(before[keep])
+        threshold = config.threshold
+        refined = (msac_cost(after, weights[keep], threshold)
+                   <= config.refine_cost_ratio * msac_cost(before[keep], weights[keep], threshold))
     return dataclasses.replace(reg, a_from_b=pose if refined else reg.a_from_b,
                                extra={**reg.extra, "refined": refined, "ransac_pose": reg.a_from_b})
 
@@ -445,6 +446,7 @@ __all__ = [
     "confidence_score",
     "refine_pose",
     "normalised_residuals",
+    "msac_cost",
     "outline_residuals",
     "layout_agreement",
     "nearest_on_polygon",

@@ -5,8 +5,10 @@ views' wall directions and SIFT matches once, then scores the same predictions t
 
 1. ``network``: RANSAC and the outline refinement alone (``--no-refine``), raw layouts;
 2. ``+ rotation snap``: the rotation snapped to the wall directions, the translation refit;
-3. ``+ SIFT direction``: the translation's direction from SIFT with the rotation held (the default);
-4. ``+ manhattan layout``: as 3, with ``--layout manhattan`` along the measured wall directions.
+3. ``+ SIFT direction``: the translation's direction from SIFT with the rotation held;
+4. ``+ floor on edges``: as 3 on the prediction whose floor boundaries were moved onto the image's
+   edges (:mod:`gprcli.boundary`), registration included (the default);
+5. ``+ manhattan layout``: as 4, with ``--layout manhattan`` along the measured wall directions.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
+    from gprcli.boundary import refine_floor
     from gprcli.data.zind import find_pairs, load_root
     from gprcli.evaluate import score_pair
     from gprcli.layout import LayoutConfig
@@ -43,7 +46,8 @@ def main() -> None:
     pairs = find_pairs(load_root(Path(args.data)))[: args.limit]
     estimator = Estimator("gprnet", args.weights)
     raw, manhattan = LayoutConfig(manhattan=False), LayoutConfig(manhattan=True)
-    rows = {name: [] for name in ("network", "+ rotation snap", "+ SIFT direction", "+ manhattan layout")}
+    names = ("network", "+ rotation snap", "+ SIFT direction", "+ floor on edges", "+ manhattan layout")
+    rows = {name: [] for name in names}
     for k, pair in enumerate(pairs):
         images, full = read_inputs([pair.a.image_path, pair.b.image_path], estimator)
         prediction = estimator.predict(*images)
@@ -54,9 +58,14 @@ def main() -> None:
         rows["+ rotation snap"].append(score_pair(pair, dataclasses.replace(network, registration=reg), 0.0))
         reg, _ = refine_with_images(network, frames, *full)
         rows["+ SIFT direction"].append(score_pair(pair, dataclasses.replace(network, registration=reg), 0.0))
-        layouts = estimate_from_prediction(prediction, manhattan, frames=frames)
+        refined = estimate_from_prediction(refine_floor(prediction, *full), raw)
+        if refined.registration.ok:
+            reg, _ = refine_with_images(refined, frames, *full)
+            refined = dataclasses.replace(refined, registration=reg)
+        rows["+ floor on edges"].append(score_pair(pair, refined, 0.0))
+        layouts = estimate_from_prediction(refined.prediction, manhattan, frames=frames)
         rows["+ manhattan layout"].append(
-            score_pair(pair, PairEstimate(layouts.layout_a, layouts.layout_b, prediction, reg), 0.0)
+            score_pair(pair, PairEstimate(layouts.layout_a, layouts.layout_b, refined.prediction, refined.registration), 0.0)
         )
         print(f"\r{k + 1}/{len(pairs)}", end="", file=sys.stderr, flush=True)
     print(file=sys.stderr)

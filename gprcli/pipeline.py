@@ -45,7 +45,9 @@ WEIGHTS_DIR = Path(__file__).parent / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "gprnet-lite0.safetensors"
 METHODS = ("gprnet", "sift", "auto")
 FEATURE_SIZE = (1024, 512)  # (W, H) at most: SIFT matches and the wall directions are measured at this size
-SNAP_MIN_WIDTH = 512  # narrower images give wall directions too coarse to snap to (4 deg off on a 256-wide pair)
+# Narrower images are not refined: their wall directions are too coarse to snap to (4 deg off on a
+# 256-wide pair), and a 1-pixel edge there is 4 pixels of the 1024-wide images the refinement was tuned on.
+REFINE_MIN_WIDTH = 512
 
 
 @dataclass(frozen=True)
@@ -203,9 +205,19 @@ class Estimator:
 
         return predict(self.model, image_a, image_b)
 
+    def boundaries(self, image_a: np.ndarray, image_b: np.ndarray, full_a: np.ndarray, full_b: np.ndarray) -> Prediction:
+        """The network's prediction, its floor boundaries refined on ``full_a``/``full_b`` when refining
+        and both are at least ``REFINE_MIN_WIDTH`` wide (:func:`gprcli.boundary.refine_floor`)."""
+        prediction = self.predict(image_a, image_b)
+        if not self.refine or min(full_a.shape[1], full_b.shape[1]) < REFINE_MIN_WIDTH:
+            return prediction
+        from gprcli.boundary import refine_floor
+
+        return refine_floor(prediction, full_a, full_b)
+
     def wall_frame(self, full: np.ndarray) -> ManhattanFrame | None:
         """A view's wall direction for the refinement; None when it is off or the image is too small."""
-        if not self.refine or full.shape[1] < SNAP_MIN_WIDTH:
+        if not self.refine or full.shape[1] < REFINE_MIN_WIDTH:
             return None
         from gprcli.manhattan import manhattan_frame
 
@@ -222,7 +234,7 @@ class Estimator:
             frames = (self.wall_frame(full_a), self.wall_frame(full_b))
         if any(f is None for f in frames):
             frames = None
-        prediction = self.predict(image_a, image_b)
+        prediction = self.boundaries(image_a, image_b, full_a, full_b)
         network = estimate_from_prediction(prediction, self.layout_config, self.ransac_config, "gprnet", frames)
         matches = None
         if frames is not None and network.registration.ok:
@@ -395,7 +407,7 @@ def layout_file(
 ) -> FloorPlan:
     """One view's room: the network sees the panorama as both views of a pair; view A's boundaries are used."""
     (image,), (full,) = read_inputs([path], estimator)
-    prediction = estimator.predict(image, image)
+    prediction = estimator.boundaries(image, image, full, full)
     frame = estimator.wall_frame(full) if estimator.layout_config.manhattan else None
     layout = layout_from_boundaries(
         prediction.ceiling_v[0], prediction.floor_v[0], prediction.u, estimator.layout_config,

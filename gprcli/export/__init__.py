@@ -7,17 +7,35 @@ mesh is right-handed Y up, (X, Y, -Z). Units: metres, converted with ``plan.came
 
 from __future__ import annotations
 
+import importlib
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from gprcli.export.dxf import write_dxf
-from gprcli.export.mesh import mesh_format, write_mesh
-from gprcli.export.png import plan_image, render_plan_png
-from gprcli.export.room_json import plan_outline, read_room_json, write_room_json
-from gprcli.export.svg import write_svg
-from gprcli.fusion import FloorPlan
+if TYPE_CHECKING:
+    from gprcli.fusion import FloorPlan
 
 PathOption = str | os.PathLike | bool | None
+
+# The writers load on first use: trimesh and ezdxf take most of a second to import, which `gpr register`
+# (it writes only the pose JSON, gprcli.export.pose_json) should not pay.
+_WRITERS = {
+    "write_dxf": "dxf",
+    "mesh_format": "mesh",
+    "write_mesh": "mesh",
+    "plan_image": "png",
+    "render_plan_png": "png",
+    "plan_outline": "room_json",
+    "read_room_json": "room_json",
+    "write_room_json": "room_json",
+    "write_svg": "svg",
+}
+
+
+def __getattr__(name: str):
+    if name in _WRITERS:
+        return getattr(importlib.import_module(f"gprcli.export.{_WRITERS[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _target(option: PathOption, mesh_path: Path, suffix: str) -> Path | None:
@@ -52,6 +70,12 @@ def write_all(
         InputError: a bad mesh suffix (checked before anything is written), see the writers.
         GeometryError: the plan cannot be exported (checked before anything is written).
     """
+    from gprcli.export.dxf import write_dxf
+    from gprcli.export.mesh import mesh_format, write_mesh
+    from gprcli.export.png import render_plan_png
+    from gprcli.export.room_json import plan_outline, write_room_json
+    from gprcli.export.svg import write_svg
+
     mesh_path = Path(mesh_path)
     mesh_format(mesh_path)
     plan_outline(plan)
@@ -69,6 +93,7 @@ def write_all(
 
 
 __all__ = [
+    "mesh_format",
     "plan_image",
     "read_room_json",
     "render_plan_png",

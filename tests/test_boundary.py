@@ -1,0 +1,123 @@
+import math
+
+import numpy as np
+import pytest
+
+from gprcli.boundary import BoundaryConfig, edge_gradients, refine_boundary, refine_floor
+from gprcli.data.targets import view_boundaries
+from gprcli.errors import InputError
+from gprcli.geometry import equirect as eq
+from gprcli.layout import layout_from_boundaries
+from gprcli.types import Prediction
+from tests.test_manhattan import box_panorama
+
+CAMERA, HALF = (0.7, -0.4), (2.5, 1.8)  # box_panorama's defaults
+N = 256
+
+
+def box_floor(yaw_deg: float, n: int = N) -> np.ndarray:
+    """The true floor boundary v of :func:`box_panorama`'s room at n columns."""
+    psi = math.radians(yaw_deg)
+    axis_1, axis_2 = np.array([math.sin(psi), math.cos(psi)]), np.array([math.cos(psi), -math.sin(psi)])
+    corners = [(s1 * HALF[0] - CAMERA[0], s2 * HALF[1] - CAMERA[1]) for s1, s2 in ((1, 1), (1, -1), (-1, -1), (-1, 1))]
+    polygon = np.array([a1 * axis_1 + a2 * axis_2 for a1, a2 in corners])
+    _, floor, _ = view_boundaries(polygon, 2.6, eq.column_centres(n))
+    return floor
+
+
+def rows_of(v: np.ndarray, height: int) -> np.ndarray:
+    return (v + 1.0) / 2.0 * height - 0.5
+
+
+def network_like(floor: np.ndarray, height: int, shift_px: float, seed: int = 0) -> np.ndarray:
+    """A boundary as the network gets it wrong: smoothed over 5 columns (rounded corners), shifted by a
+    few pixels that vary slowly around the panorama."""
+    rows = rows_of(floor, height)
+    kernel = np.exp(-0.5 * (np.arange(-6, 7) / 2.5) ** 2)
+    smooth = np.convolve(np.r_[rows[-6:], rows, rows[:6]], kernel / kernel.sum(), mode="valid")
+    phase = np.random.default_rng(seed).uniform(0, 2 * math.pi)
+    smooth = smooth + shift_px * height / 512 * np.sin(2 * math.pi * np.arange(len(rows)) / len(rows) + phase)
+    return 2.0 * (smooth + 0.5) / height - 1.0
+
+
+@pytest.mark.parametrize("yaw", [0.0, 23.0, 61.5])
+def test_a_smoothed_and_shifted_floor_moves_back_onto_the_rendered_edge(yaw):
+    image = box_panorama(yaw)
+    truth = box_floor(yaw)
+    start = network_like(truth, 512, shift_px=6.0)
+    refined = refine_boundary(start, edge_gradients(image))
+    before = np.abs(rows_of(start, 512) - rows_of(truth, 512))
+    after = np.abs(rows_of(refined, 512) - rows_of(truth, 512))
+    assert np.median(before) > 2.5
+    assert np.median(after) < 0.4
+    assert np.percentile(after, 95) < 1.0
+
+
+def test_the_true_boundary_stays_where_it_is():
+    image = box_panorama(23.0)
+    truth = box_floor(23.0)
+    refined = refine_boundary(truth, edge_gradients(image))
+    assert np.percentile(np.abs(rows_of(refined, 512) - rows_of(truth, 512)), 95) < 0.5
+
+
+def test_the_pixel_settings_scale_with_the_image():
+    image = box_panorama(23.0, width=512)  # 256 rows: every setting halves in pixels
+    truth = box_floor(23.0)
+    start = network_like(truth, 256, shift_px=6.0)
+    refined = refine_boundary(start, edge_gradients(image))
+    after = np.abs(rows_of(refined, 256) - rows_of(truth, 256))
+    assert np.median(after) < 0.4
+    assert np.percentile(after, 95) < 1.0
+
+
+def test_without_edges_the_boundary_is_left_alone():
+    blank = np.full((512, 1024, 3), 0.5, np.float32)
+    start = network_like(box_floor(0.0), 512, shift_px=6.0)
+    np.testing.assert_allclose(refine_boundary(start, edge_gradients(blank)), start, atol=1e-12)
+
+
+def test_an_edge_beyond_the_search_window_is_not_reached():
+    image = box_panorama(0.0)
+    truth = box_floor(0.0)
+    far = 2.0 * (rows_of(truth, 512) + 30.0 + 0.5) / 512 - 1.0  # 30 px below the edge, window 16 px
+    refined = refine_boundary(far, edge_gradients(image), BoundaryConfig(search=16.0))
+    assert np.all(np.abs(rows_of(refined, 512) - rows_of(far, 512)) <= 16.5)
+
+
+def test_refine_floor_gives_a_layout_whose_depth_is_the_refined_floor():
+    image = box_panorama(23.0)
+    truth = box_floor(23.0)
+    start = network_like(truth, 512, shift_px=6.0)
+    ceiling = -0.8 * start  # any ceiling above the horizon: it sets the height, not the depth
+    u = eq.column_centres(N)
+    prediction = Prediction(u=u, ceiling_v=np.stack([ceiling, ceiling]), floor_v=np.stack([start, start]),
+                            correspondence=np.zeros((2, N)), covisibility=np.zeros((2, N)))
+    refined = refine_floor(prediction, image, image)
+    np.testing.assert_array_equal(refined.floor_v[0], refined.floor_v[1])
+    np.testing.assert_allclose(refined.floor_v[0], refine_boundary(start, edge_gradients(image)))
+    layout = layout_from_boundaries(refined.ceiling_v[0], refined.floor_v[0], u)
+    np.testing.assert_allclose(layout.depth, eq.boundary_v_to_depth(refined.floor_v[0], 1.0), rtol=1e-9)
+    height = float(eq.ceiling_height_from_boundaries(ceiling, refined.floor_v[0]))
+    assert layout.height == pytest.approx(height, rel=1e-9)
+    true_depth = eq.boundary_v_to_depth(truth, 1.0)
+    assert np.median(np.abs(layout.depth / true_depth - 1.0)) < 0.01
+
+
+def test_refine_boundary_rejects_a_grey_image_without_channels():
+    with pytest.raises(InputError, match="RGB"):
+        edge_gradients(np.zeros((256, 512), np.float32))
+
+
+@pytest.mark.parametrize(("refine", "width", "moved"), [(True, 1024, True), (False, 1024, False), (True, 256, False)])
+def test_the_estimator_refines_floors_only_when_refining_images_wide_enough(refine, width, moved):
+    from gprcli.pipeline import Estimator
+
+    image = box_panorama(23.0, width=width)
+    start = network_like(box_floor(23.0), 512, shift_px=6.0)
+    prediction = Prediction(u=eq.column_centres(N), ceiling_v=np.stack([-start, -start]),
+                            floor_v=np.stack([start, start]), correspondence=np.zeros((2, N)),
+                            covisibility=np.zeros((2, N)))
+    estimator = Estimator("gprnet", model=object(), refine=refine)
+    estimator.predict = lambda a, b: prediction
+    out = estimator.boundaries(image, image, image, image)
+    assert (not np.allclose(out.floor_v, prediction.floor_v)) == moved

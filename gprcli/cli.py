@@ -31,7 +31,10 @@ from gprcli.layout import LayoutConfig
 from gprcli.metrics import AGGREGATE_KEYS
 
 DEFAULT_LAYOUT = "raw"
-REFINE_OPTION = typer.Option(True, help="Refine the network's pose with the images: wall directions and SIFT matches.")
+REFINE_OPTION = typer.Option(
+    True, help="Refine the network's output with the images: floor boundaries on image edges, rotation on wall "
+    "directions, translation direction on SIFT matches."
+)
 METHOD_OPTION = typer.Option(
     "auto", help="auto (the network's and SIFT's poses, the better-supported of the two), gprnet or sift."
 )

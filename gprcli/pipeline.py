@@ -1,9 +1,10 @@
 """The user-facing chain: images -> Prediction -> Layout per view -> Pose -> FloorPlan.
 
 Methods that register a pair:
-- ``gprnet``: the network predicts boundaries, correspondence and covisibility; RANSAC gives the pose,
-  which is then refined with the images (:func:`refine_with_images`, off with ``refine=False``): the
-  rotation snapped to the views' wall directions, the translation's direction from SIFT matches.
+- ``gprnet``: the network predicts boundaries, correspondence and covisibility; its floor boundaries are
+  moved onto the images' edges (:func:`gprcli.boundary.refine_floor`); RANSAC gives the pose, which is
+  then refined with the images (:func:`refine_with_images`): the rotation snapped to the views' wall
+  directions, the translation's direction from SIFT matches. ``refine=False`` turns off both refinements.
 - ``sift``: the network's boundaries give the layouts; SIFT bearings give the pose (:mod:`gprcli.sift`),
   the layouts give the translation's length.
 - ``auto``: both of the above, and the pose under which more of the two layouts' co-visible boundary
@@ -114,6 +115,7 @@ def refine_with_images(
     full_a: np.ndarray,
     full_b: np.ndarray,
     config: RansacConfig = RansacConfig(),
+    matches: Matches | None = None,
 ) -> tuple[Registration, Matches | None]:
     """The network's registration refined with image evidence the network does not use precisely.
 
@@ -123,8 +125,8 @@ def refine_with_images(
        held (:func:`gprcli.sift.direction_given_rotation`), its length kept. ``extra["sift_direction"]``
        records the inliers and the change.
 
-    Returns the registration and the SIFT matches (None if step 2 did not run), which the ``sift`` and
-    ``auto`` methods reuse.
+    ``matches``: the pair's SIFT matches if already computed. Returns the registration and the SIFT matches
+    (None if step 2 did not run and none were given), which the ``sift`` and ``auto`` methods reuse.
     """
     from gprcli.manhattan import snap_registration
     from gprcli.sift import direction_given_rotation, match_panoramas
@@ -132,8 +134,9 @@ def refine_with_images(
     reg = snap_registration(network.registration, *frames, network.layout_a, network.layout_b,
                             network.prediction, config)
     if not reg.ok or not reg.extra["manhattan"]["snapped"]:
-        return reg, None
-    matches = match_panoramas(full_a, full_b)
+        return reg, matches
+    if matches is None:
+        matches = match_panoramas(full_a, full_b)
     pose = reg.a_from_b
     prior = math.degrees(math.atan2(pose.t[0], pose.t[1]))
     phi, inliers = direction_given_rotation(pose.rotation_deg, prior, matches)
@@ -153,7 +156,8 @@ class Estimator:
         weights: checkpoint file; default the weights shipped in the package.
         layout_config, ransac_config: post-processing settings.
         model: an already built network to use instead of loading ``weights``.
-        refine: refine the network's pose with the images (:func:`refine_with_images`).
+        refine: refine the network's floor boundaries and pose with the images (:meth:`boundaries`,
+            :func:`refine_with_images`).
     """
 
     def __init__(
@@ -205,10 +209,9 @@ class Estimator:
 
         return predict(self.model, image_a, image_b)
 
-    def boundaries(self, image_a: np.ndarray, image_b: np.ndarray, full_a: np.ndarray, full_b: np.ndarray) -> Prediction:
-        """The network's prediction, its floor boundaries refined on ``full_a``/``full_b`` when refining
-        and both are at least ``REFINE_MIN_WIDTH`` wide (:func:`gprcli.boundary.refine_floor`)."""
-        prediction = self.predict(image_a, image_b)
+    def refined(self, prediction: Prediction, full_a: np.ndarray, full_b: np.ndarray) -> Prediction:
+        """The prediction with its floor boundaries refined on ``full_a``/``full_b`` when refining and both
+        are at least ``REFINE_MIN_WIDTH`` wide (:func:`gprcli.boundary.refine_floor`); else as it is."""
         if not self.refine or min(full_a.shape[1], full_b.shape[1]) < REFINE_MIN_WIDTH:
             return prediction
         from gprcli.boundary import refine_floor
@@ -224,21 +227,35 @@ class Estimator:
         return manhattan_frame(full)
 
     def estimate(self, image_a: np.ndarray, image_b: np.ndarray, full_a=None, full_b=None,
-                 frames: tuple | None = None) -> PairEstimate:
+                 frames: tuple | None = None, features: tuple | None = None) -> PairEstimate:
         """Register B to A: ``image_a``/``image_b`` at the network's input size, ``full_a``/``full_b`` at
         up to ``FEATURE_SIZE`` (:func:`feature_image`; default: the same images) for SIFT and the wall
-        directions; ``frames``: the views' :meth:`wall_frame` if already measured."""
+        directions; ``frames``: the views' :meth:`wall_frame` and ``features`` their
+        :func:`~gprcli.sift.extract_features`, if already computed."""
         full_a = image_a if full_a is None else full_a
         full_b = image_b if full_b is None else full_b
         if frames is None:
             frames = (self.wall_frame(full_a), self.wall_frame(full_b))
         if any(f is None for f in frames):
             frames = None
-        prediction = self.boundaries(image_a, image_b, full_a, full_b)
+        raw = self.predict(image_a, image_b)
+        prediction = self.refined(raw, full_a, full_b)
         network = estimate_from_prediction(prediction, self.layout_config, self.ransac_config, "gprnet", frames)
+        if not network.registration.ok and prediction is not raw:
+            # The refined floors can leave the agreeing correspondences on one wall where the network's
+            # spread (1 of 100 validation pairs): the refinement never turns a registered pair into a failure.
+            fallback = estimate_from_prediction(raw, self.layout_config, self.ransac_config, "gprnet", frames)
+            if fallback.registration.ok:
+                log.info("registered with the network's own floor boundaries (refined ones: %s)",
+                         network.registration.reason)
+                network, prediction = fallback, raw
         matches = None
+        if features is not None:
+            from gprcli.sift import match_features
+
+            matches = match_features(*features)
         if frames is not None and network.registration.ok:
-            registration, matches = refine_with_images(network, frames, full_a, full_b, self.ransac_config)
+            registration, matches = refine_with_images(network, frames, full_a, full_b, self.ransac_config, matches)
             network = dataclasses.replace(network, registration=registration)
         if self.method == "gprnet":
             return network
@@ -298,11 +315,19 @@ def reconstruct(
     if v < 2:
         raise InputError("reconstruction needs at least two panoramas")
     full = full_images if full_images is not None else images
-    frames = [estimator.wall_frame(f) for f in full]  # each view's wall direction, measured once
+    # Each view's wall direction and, when there are several pairs to match, SIFT features, computed once.
+    frames = [estimator.wall_frame(f) for f in full]
+    features = [None] * v
+    if v > 2 and (estimator.method != "gprnet" or all(f is not None for f in frames)):
+        from gprcli.sift import extract_features
+
+        features = [extract_features(f) for f in full]
     estimates: dict[tuple[int, int], PairEstimate] = {}
     for i in range(v):
         for j in range(i + 1, v):
-            estimate = estimator.estimate(images[i], images[j], full[i], full[j], (frames[i], frames[j]))
+            pair_features = None if features[i] is None else (features[i], features[j])
+            estimate = estimator.estimate(images[i], images[j], full[i], full[j], (frames[i], frames[j]),
+                                          pair_features)
             if _same_image(images[i], images[j]):  # a duplicate says nothing about where it was taken
                 failed = Registration.failed("the same image twice", estimator.method)
                 estimate = dataclasses.replace(estimate, registration=failed)
@@ -407,7 +432,7 @@ def layout_file(
 ) -> FloorPlan:
     """One view's room: the network sees the panorama as both views of a pair; view A's boundaries are used."""
     (image,), (full,) = read_inputs([path], estimator)
-    prediction = estimator.boundaries(image, image, full, full)
+    prediction = estimator.refined(estimator.predict(image, image), full, full)
     frame = estimator.wall_frame(full) if estimator.layout_config.manhattan else None
     layout = layout_from_boundaries(
         prediction.ceiling_v[0], prediction.floor_v[0], prediction.u, estimator.layout_config,

@@ -272,8 +272,14 @@ def match_panoramas(image_a: np.ndarray, image_b: np.ndarray, config: SiftConfig
     Raises:
         GeometryError: an image is not a (H, 2H, 3) panorama.
     """
-    feats_a, width_a = extract_features(image_a, config)
-    feats_b, width_b = extract_features(image_b, config)
+    return match_features(extract_features(image_a, config), extract_features(image_b, config), config)
+
+
+def match_features(
+    features_a: tuple[Features, int], features_b: tuple[Features, int], config: SiftConfig = SiftConfig()
+) -> Matches:
+    """Two panoramas' :func:`extract_features` outputs, matched (a view in several pairs is extracted once)."""
+    (feats_a, width_a), (feats_b, width_b) = features_a, features_b
     ia, ib = match_descriptors(feats_a.descriptors, feats_b.descriptors, config.ratio, config.mutual)
     return Matches(feats_a.bearings[ia], feats_b.bearings[ib], len(feats_a), len(feats_b),
                    min(width_a, width_b))

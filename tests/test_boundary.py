@@ -117,7 +117,26 @@ def test_the_estimator_refines_floors_only_when_refining_images_wide_enough(refi
     prediction = Prediction(u=eq.column_centres(N), ceiling_v=np.stack([-start, -start]),
                             floor_v=np.stack([start, start]), correspondence=np.zeros((2, N)),
                             covisibility=np.zeros((2, N)))
-    estimator = Estimator("gprnet", model=object(), refine=refine)
-    estimator.predict = lambda a, b: prediction
-    out = estimator.boundaries(image, image, image, image)
+    out = Estimator("gprnet", model=object(), refine=refine).refined(prediction, image, image)
     assert (not np.allclose(out.floor_v, prediction.floor_v)) == moved
+
+
+def test_a_pair_the_refined_floors_cannot_register_falls_back_to_the_networks_floors(synth_tour):
+    import dataclasses
+
+    from gprcli.data.targets import pair_targets
+    from gprcli.data.zind import find_pairs, load_tour
+    from gprcli.image import read_panorama
+    from gprcli.pipeline import Estimator
+
+    pair = find_pairs(load_tour(synth_tour))[0]
+    raw = pair_targets(pair, N)
+    unusable = dataclasses.replace(raw, covisibility=np.zeros_like(raw.covisibility))  # nothing to match
+    estimator = Estimator("gprnet", model=object())
+    estimator.predict = lambda a, b: raw
+    estimator.refined = lambda prediction, a, b: unusable
+    a, b = read_panorama(pair.a.image_path), read_panorama(pair.b.image_path)
+    estimate = estimator.estimate(a, b)
+    assert estimate.registration.ok and estimate.prediction is raw
+    estimator.predict = lambda a, b: unusable  # nothing to fall back to: the failure stands
+    assert not estimator.estimate(a, b).registration.ok

@@ -40,3 +40,27 @@ def test_shipped_weights_register_the_examples_within_two_degrees():
         assert reg.extra["sift_direction"]["change_deg"] is not None, pair
         direction = np.degrees(np.arctan2(*reg.a_from_b.translation))
         assert direction == pytest.approx(np.degrees(np.arctan2(*gt["translation"])), abs=2.0), pair
+
+
+def test_reconstruct_extracts_each_views_sift_features_once_and_registers_as_pair_by_pair(monkeypatch):
+    import math
+
+    import gprcli.sift
+    from gprcli.geometry.equirect import roll_image
+    from gprcli.pipeline import read_inputs, reconstruct
+
+    estimator = Estimator()  # auto: the network's refined pose and SIFT's
+    images, full = read_inputs([EXAMPLES / "pair1" / "a.jpg", EXAMPLES / "pair1" / "b.jpg"], estimator)
+    images.append(roll_image(images[0], math.radians(45.0)))  # a third view: A's camera turned 45 deg
+    full.append(roll_image(full[0], math.radians(45.0)))
+    extract, calls = gprcli.sift.extract_features, []
+    monkeypatch.setattr(gprcli.sift, "extract_features", lambda *a, **k: calls.append(1) or extract(*a, **k))
+    result = reconstruct(images, estimator, full_images=full)
+    assert len(calls) == 3
+    for (i, j), estimate in result.estimates.items():
+        alone = estimator.estimate(images[i], images[j], full[i], full[j])
+        assert estimate.registration.ok == alone.registration.ok
+        if alone.registration.ok:
+            assert estimate.registration.a_from_b.rotation_deg == alone.registration.a_from_b.rotation_deg
+            np.testing.assert_array_equal(estimate.registration.a_from_b.translation,
+                                          alone.registration.a_from_b.translation)

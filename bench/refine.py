@@ -7,7 +7,8 @@ views' wall directions and SIFT matches once, then scores the same predictions t
 2. ``+ rotation snap``: the rotation snapped to the wall directions, the translation refit;
 3. ``+ SIFT direction``: the translation's direction from SIFT with the rotation held;
 4. ``+ floor on edges``: as 3 on the prediction whose floor boundaries were moved onto the image's
-   edges (:mod:`gprcli.boundary`), registration included (the default);
+   edges (:mod:`gprcli.boundary`), registration included, the network's own floors where only those
+   register (:func:`~gprcli.pipeline.estimate_refined`): the default;
 5. ``+ manhattan layout``: as 4, with ``--layout manhattan`` along the measured wall directions.
 """
 
@@ -39,6 +40,7 @@ def main() -> None:
         Estimator,
         PairEstimate,
         estimate_from_prediction,
+        estimate_refined,
         read_inputs,
         refine_with_images,
     )
@@ -58,7 +60,7 @@ def main() -> None:
         rows["+ rotation snap"].append(score_pair(pair, dataclasses.replace(network, registration=reg), 0.0))
         reg, _ = refine_with_images(network, frames, *full)
         rows["+ SIFT direction"].append(score_pair(pair, dataclasses.replace(network, registration=reg), 0.0))
-        refined = estimate_from_prediction(refine_floor(prediction, *full), raw)
+        refined = estimate_refined(prediction, refine_floor(prediction, *full), raw)
         if refined.registration.ok:
             reg, _ = refine_with_images(refined, frames, *full)
             refined = dataclasses.replace(refined, registration=reg)

@@ -10,13 +10,13 @@ the boundary, and a dynamic programme over the columns (Viterbi, circular) picks
 
 where d_i is column i's offset from the network's row (|d_i| <= R pixels), E_i the edge strength along
 the boundary's normal, averaged over the image columns of query column i and normalised by its 95th
-percentile in the window, so the weights do not depend on the image's contrast. The capped smoothness
+percentile over the searched band, so the weights do not depend on the image's contrast. The capped smoothness
 term lets the path jump at a corner or an occlusion but not wander along texture. A parabola through
 the chosen row's neighbours gives the sub-pixel position.
 
-Only the floor boundary is refined. The ceiling's edge is as sharp, but on the validation pairs it was
-also where door tops, lights and mouldings pull it away: the median error fell 6-fold and the layouts got
-worse (see ``docs/model_card.md``).
+Only the floor boundary is refined. The ceiling's edge can be found the same way, but layouts from both
+refined boundaries were worse than from the refined floor alone, on the synthetic validation views and
+more so on the real ZInD views (``python bench/boundary.py``, figures in ``docs/model_card.md``).
 """
 
 from __future__ import annotations
@@ -38,6 +38,11 @@ REFERENCE_HEIGHT = 512  # image rows for which the pixel settings below are stat
 @dataclass(frozen=True)
 class BoundaryConfig:
     """Settings of the floor-boundary refinement, in pixels of a ``REFERENCE_HEIGHT``-row image.
+
+    Chosen on the 200 synthetic validation views (seed 8000): changing one setting at a time (search 10 or
+    24, prior 0.1 or 1, smooth 0.02 or 0.1, jump 2 or 8, blur 0.5 or 2) gave a per-view 2D IoU between
+    0.865 and 0.881, against 0.879 for these (``python bench/boundary.py --data synth_val --config
+    '{"search": 24}'`` and so on).
 
     Attributes:
         search: half-height R of the search window around the network's row.
@@ -148,17 +153,19 @@ def refine_floor(
     """The prediction with both views' floor boundaries refined on their images (any size, 2:1).
 
     Each view's ceiling boundary is then re-derived from the refined floor: the view's height comes from
-    the network's ceiling and the refined floor (:func:`~gprcli.geometry.equirect.ceiling_height_from_boundaries`),
+    the network's own two boundaries (:func:`~gprcli.geometry.equirect.ceiling_height_from_boundaries`),
     and the ceiling is the refined floor's outline at that height, so the layout's depth is the refined
-    floor's alone. (Averaging it with the network's ceiling, as the layout does with two independent
-    boundaries, gave worse layouts: IoU 0.873 against 0.879 on the validation views, 0.718 against 0.730
-    on the real ZInD views.)
+    floor's alone. (The network's ceiling against the refined floor gave worse heights: the median
+    relative error was 2.7% against 1.7% on the 200 validation views, 12% against 8% on the 6 views of the
+    real ZInD pairs; the network's two boundaries err together and their ratio holds.) (Averaging it with the network's ceiling, as the layout does with two independent
+    boundaries, gave worse layouts: ``python bench/boundary.py``.)
     """
     floors, ceilings = [], []
     for k, image in enumerate((image_a, image_b)):
         floor = refine_boundary(prediction.floor_v[k], edge_gradients(image, config), config)
         ceiling = np.minimum(prediction.ceiling_v[k], -1e-4)
-        height = max(float(ceiling_height_from_boundaries(ceiling, floor)), MIN_HEIGHT)
+        own_floor = np.maximum(prediction.floor_v[k], 1e-4)
+        height = max(float(ceiling_height_from_boundaries(ceiling, own_floor)), MIN_HEIGHT)
         floors.append(floor)
         ceilings.append(depth_to_boundary_v(boundary_v_to_depth(floor, 1.0), height - 1.0, floor=False))
     return dataclasses.replace(prediction, floor_v=np.stack(floors), ceiling_v=np.stack(ceilings))

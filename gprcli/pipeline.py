@@ -10,8 +10,8 @@ Methods that register a pair:
 - ``auto``: both of the above, and the pose under which more of the two layouts' co-visible boundary
   points land on each other's outline (:func:`~gprcli.registration.layout_agreement`) wins; the network
   where it alone registers, SIFT where it alone does. The CLI's default: on 100 synthetic validation
-  pairs it beat the refined network (R-mAA@10 0.940 against 0.935, T-mAA@10 0.919 against 0.899); on the
-  3 real ZInD sample pairs it kept the network's pose (``docs/model_card.md``).
+  pairs it beat the refined network (R-mAA@10 0.945 against 0.933, T-mAA@10 0.934 against 0.905); on the
+  3 real ZInD sample pairs it kept SIFT's pose on one (``docs/model_card.md``).
 - ``oracle`` (evaluation only): ground-truth per-column targets fed through the same code as a model's.
 """
 
@@ -84,6 +84,27 @@ def estimate_from_prediction(
     layout_a, layout_b = layouts_from_prediction(prediction, layout_config, frames)
     registration = register_prediction(layout_a, layout_b, prediction, ransac_config, method)
     return PairEstimate(layout_a, layout_b, prediction, registration)
+
+
+def estimate_refined(
+    raw: Prediction,
+    refined: Prediction,
+    layout_config: LayoutConfig = LayoutConfig(),
+    ransac_config: RansacConfig = RansacConfig(),
+    frames: tuple | None = None,
+) -> PairEstimate:
+    """:func:`estimate_from_prediction` of the network's prediction with refined floor boundaries, or of its
+    own (``raw``) where only those register: the refined floors can leave the agreeing correspondences on one
+    wall where the network's spread (1 of 100 validation pairs), and the refinement should never turn a
+    registered pair into a failure."""
+    estimate = estimate_from_prediction(refined, layout_config, ransac_config, "gprnet", frames)
+    if estimate.registration.ok or refined is raw:
+        return estimate
+    fallback = estimate_from_prediction(raw, layout_config, ransac_config, "gprnet", frames)
+    if not fallback.registration.ok:
+        return estimate
+    log.info("registered with the network's own floor boundaries (refined ones: %s)", estimate.registration.reason)
+    return fallback
 
 
 def choose_registration(network: PairEstimate, sift: Registration, config: RansacConfig) -> Registration:
@@ -239,16 +260,9 @@ class Estimator:
         if any(f is None for f in frames):
             frames = None
         raw = self.predict(image_a, image_b)
-        prediction = self.refined(raw, full_a, full_b)
-        network = estimate_from_prediction(prediction, self.layout_config, self.ransac_config, "gprnet", frames)
-        if not network.registration.ok and prediction is not raw:
-            # The refined floors can leave the agreeing correspondences on one wall where the network's
-            # spread (1 of 100 validation pairs): the refinement never turns a registered pair into a failure.
-            fallback = estimate_from_prediction(raw, self.layout_config, self.ransac_config, "gprnet", frames)
-            if fallback.registration.ok:
-                log.info("registered with the network's own floor boundaries (refined ones: %s)",
-                         network.registration.reason)
-                network, prediction = fallback, raw
+        network = estimate_refined(raw, self.refined(raw, full_a, full_b), self.layout_config,
+                                   self.ransac_config, frames)
+        prediction = network.prediction
         matches = None
         if features is not None:
             from gprcli.sift import match_features

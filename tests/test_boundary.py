@@ -97,7 +97,7 @@ def test_refine_floor_gives_a_layout_whose_depth_is_the_refined_floor():
     np.testing.assert_allclose(refined.floor_v[0], refine_boundary(start, edge_gradients(image)))
     layout = layout_from_boundaries(refined.ceiling_v[0], refined.floor_v[0], u)
     np.testing.assert_allclose(layout.depth, eq.boundary_v_to_depth(refined.floor_v[0], 1.0), rtol=1e-9)
-    height = float(eq.ceiling_height_from_boundaries(ceiling, refined.floor_v[0]))
+    height = float(eq.ceiling_height_from_boundaries(ceiling, start))  # the network's own height
     assert layout.height == pytest.approx(height, rel=1e-9)
     true_depth = eq.boundary_v_to_depth(truth, 1.0)
     assert np.median(np.abs(layout.depth / true_depth - 1.0)) < 0.01

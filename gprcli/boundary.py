@@ -12,7 +12,9 @@ where d_i is column i's offset from the network's row (|d_i| <= R pixels), E_i t
 the boundary's normal, averaged over the image columns of query column i and normalised by its 95th
 percentile over the searched band, so the weights do not depend on the image's contrast. The capped smoothness
 term lets the path jump at a corner or an occlusion but not wander along texture. A parabola through
-the chosen row's neighbours gives the sub-pixel position.
+the chosen row's neighbours gives the sub-pixel position, and a running median of the offsets over 7
+columns (of 256) removes what is narrower than a wall: the path's excursions onto a skirting board's or a
+low box's edge, which are spikes and notches in the plan.
 
 Only the floor boundary is refined. The ceiling's edge can be found the same way, but layouts from both
 refined boundaries were worse than from the refined floor alone, on the synthetic validation views and
@@ -50,6 +52,9 @@ class BoundaryConfig:
         smooth: cost per pixel of offset change between neighbouring columns ...
         jump: ... which stops growing at this many pixels (a corner or an occlusion may jump).
         blur: Gaussian blur (sigma, pixels) before the image gradient.
+        median: width of the running median of the offsets, in columns of 256 (scaled to other counts).
+            1 to 9 gave per-view IoU within 0.0015 of each other on the validation views; 7 is there for
+            the plans, whose narrow spikes it removes (``docs/img/reconstruct_pair1.jpg``).
     """
 
     search: float = 16.0
@@ -57,6 +62,7 @@ class BoundaryConfig:
     smooth: float = 0.05
     jump: float = 4.0
     blur: float = 1.0
+    median: int = 7
 
 
 def edge_gradients(image: np.ndarray, config: BoundaryConfig = BoundaryConfig()) -> tuple[np.ndarray, np.ndarray]:
@@ -118,6 +124,14 @@ def _cyclic_viterbi(unary: np.ndarray, pairwise: np.ndarray, wrap: int) -> np.nd
     return path[wrap:wrap + n]
 
 
+def _cyclic_median(x: np.ndarray, width: float) -> np.ndarray:
+    """Running median of a cyclic sequence over the odd window nearest ``width`` (1: unchanged)."""
+    half = max(int(round((width - 1) / 2)), 0)
+    if half == 0:
+        return x
+    return np.median(np.stack([np.roll(x, s) for s in range(-half, half + 1)]), axis=0)
+
+
 def refine_boundary(
     v: np.ndarray, gradients: tuple[np.ndarray, np.ndarray], config: BoundaryConfig = BoundaryConfig()
 ) -> np.ndarray:
@@ -141,7 +155,8 @@ def refine_boundary(
     peaked = inside & (e_mid >= e_lo) & (e_mid >= e_hi) & (curvature < 0)  # the path may pass off a peak
     sub = np.where(peaked, 0.5 * (e_lo - e_hi) / np.where(peaked, curvature, -1.0), 0.0)
     sub = np.clip(sub, -0.5, 0.5)
-    rows = (np.asarray(v, dtype=np.float64) + 1.0) / 2.0 * h - 0.5 + offsets[k] + sub
+    shift = _cyclic_median(offsets[k] + sub, config.median * len(v) / 256)
+    rows = (np.asarray(v, dtype=np.float64) + 1.0) / 2.0 * h - 0.5 + shift
     refined = np.clip(2.0 * (rows + 0.5) / h - 1.0, -1.0, 1.0)
     # A boundary stays on its side of the horizon (a floor below it, a ceiling above).
     return np.where(np.asarray(v) > 0, np.maximum(refined, 1e-4), np.minimum(refined, -1e-4))

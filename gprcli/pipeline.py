@@ -10,8 +10,8 @@ Methods that register a pair:
 - ``auto``: both of the above, and the pose under which more of the two layouts' co-visible boundary
   points land on each other's outline (:func:`~gprcli.registration.layout_agreement`) wins; the network
   where it alone registers, SIFT where it alone does. The CLI's default: on 100 synthetic validation
-  pairs it beat the refined network (R-mAA@10 0.945 against 0.933, T-mAA@10 0.934 against 0.905); on the
-  3 real ZInD sample pairs it kept SIFT's pose on one (``docs/model_card.md``).
+  pairs it beat the refined network (R-mAA@10 0.941 against 0.934, T-mAA@10 0.932 against 0.911); on the
+  3 real ZInD sample pairs it kept the network's pose (``docs/model_card.md``).
 - ``oracle`` (evaluation only): ground-truth per-column targets fed through the same code as a model's.
 """
 

@@ -140,3 +140,16 @@ def test_a_pair_the_refined_floors_cannot_register_falls_back_to_the_networks_fl
     assert estimate.registration.ok and estimate.prediction is raw
     estimator.predict = lambda a, b: unusable  # nothing to fall back to: the failure stands
     assert not estimator.estimate(a, b).registration.ok
+
+
+def test_the_running_median_removes_what_is_narrower_than_its_window_and_keeps_steps():
+    from gprcli.boundary import _cyclic_median
+
+    x = np.zeros(32)
+    x[10:13] = 9.0  # a 3-column excursion
+    x[20:] = 4.0  # a step (and, cyclically, the step back at the seam)
+    out = _cyclic_median(x, 7)
+    expected = np.zeros(32)
+    expected[20:] = 4.0
+    np.testing.assert_array_equal(out, expected)
+    np.testing.assert_array_equal(_cyclic_median(x, 1), x)

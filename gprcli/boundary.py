@@ -43,8 +43,8 @@ class BoundaryConfig:
 
     Chosen on the 200 synthetic validation views (seed 8000): changing one setting at a time (search 10 or
     24, prior 0.1 or 1, smooth 0.02 or 0.1, jump 2 or 8, blur 0.5 or 2) gave a per-view 2D IoU between
-    0.865 and 0.881, against 0.879 for these (``python bench/boundary.py --data synth_val --config
-    '{"search": 24}'`` and so on).
+    0.865 and 0.881, against 0.879 for these, all without the running median (``python bench/boundary.py
+    --data synth_val --config '{"median": 1, "search": 24}'`` and so on; 0.880 with it).
 
     Attributes:
         search: half-height R of the search window around the network's row.
@@ -53,7 +53,8 @@ class BoundaryConfig:
         jump: ... which stops growing at this many pixels (a corner or an occlusion may jump).
         blur: Gaussian blur (sigma, pixels) before the image gradient.
         median: width of the running median of the offsets, in columns of 256 (scaled to other counts).
-            1 to 9 gave per-view IoU within 0.0015 of each other on the validation views; 7 is there for
+            1 to 9 gave per-view IoU within 0.0015 of each other on the validation views (``--config
+            '{"median": 5}'`` and so on); 7 is there for
             the plans, whose narrow spikes it removes (``docs/img/reconstruct_pair1.jpg``).
     """
 

@@ -177,7 +177,7 @@ class Estimator:
         weights: checkpoint file; default the weights shipped in the package.
         layout_config, ransac_config: post-processing settings.
         model: an already built network to use instead of loading ``weights``.
-        refine: refine the network's floor boundaries and pose with the images (:meth:`boundaries`,
+        refine: refine the network's floor boundaries and pose with the images (:meth:`refined`,
             :func:`refine_with_images`).
     """
 

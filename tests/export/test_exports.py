@@ -450,3 +450,16 @@ def test_failed_write_keeps_previous_file(tmp_path, monkeypatch, writer, name, p
     monkeypatch.undo()
     assert good.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == [name]  # no temp file left
+
+
+def test_the_pose_json_writer_does_not_load_the_mesh_and_dxf_libraries():
+    """`gpr register` writes only the pose JSON; trimesh and ezdxf cost most of a second to import."""
+    import subprocess
+    import sys
+
+    code = "import sys, gprcli.export.pose_json, gprcli.export; print('trimesh' in sys.modules, 'ezdxf' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False", "False"]
+    code = "import sys; from gprcli.export import write_svg; print(callable(write_svg), 'ezdxf' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["True", "False"]  # a writer loads its own module, not the others

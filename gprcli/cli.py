@@ -446,6 +446,7 @@ def layout_command(
         None, "--camera-height", min=0.01, help="Camera height in metres."
     ),
     layout: str = typer.Option(DEFAULT_LAYOUT, help="Polygon: raw or manhattan."),
+    refine: bool = typer.Option(True, help="Refine the floor boundary on the image's edges."),
 ) -> None:
     """The room seen from one panorama: mesh, SVG, DXF and JSON."""
     from gprcli.export import mesh_format, write_all
@@ -453,7 +454,7 @@ def layout_command(
 
     try:
         mesh_format(output)
-        plan = layout_file(image, _estimator("gprnet", weights, layout), camera_height)
+        plan = layout_file(image, _estimator("gprnet", weights, layout, refine), camera_height)
         written = write_all(plan, output)
     except GprError as err:
         fail(err)

@@ -221,3 +221,17 @@ def test_register_refines_with_the_images_unless_told_not_to(tmp_path):
     assert docs["--refine"]["rotation_snapped"] is True and docs["--refine"]["direction_from_sift"] is True
     assert "rotation_snapped" not in docs["--no-refine"]
     assert docs["--refine"]["a_from_b"] != docs["--no-refine"]["a_from_b"]
+
+
+def test_layout_refines_the_floor_on_the_image_unless_told_not_to(tmp_path):
+    from gprcli.export import read_room_json
+
+    image = Path(__file__).resolve().parents[1] / "examples" / "pair2" / "a.jpg"
+    rooms = {}
+    for flag in ("--refine", "--no-refine"):
+        mesh = tmp_path / flag.strip("-") / "room.obj"
+        result = invoke("layout", image, "-o", mesh, flag)
+        assert result.exit_code == 0, result.output
+        rooms[flag] = read_room_json(mesh.with_suffix(".json")).polygon
+    refined, network = rooms["--refine"], rooms["--no-refine"]
+    assert refined.shape != network.shape or not np.allclose(refined, network)

@@ -66,9 +66,8 @@ def main() -> None:
             refined = dataclasses.replace(refined, registration=reg)
         rows["+ floor on edges"].append(score_pair(pair, refined, 0.0))
         layouts = estimate_from_prediction(refined.prediction, manhattan, frames=frames)
-        rows["+ manhattan layout"].append(
-            score_pair(pair, PairEstimate(layouts.layout_a, layouts.layout_b, refined.prediction, refined.registration), 0.0)
-        )
+        manhattan_estimate = PairEstimate(layouts.layout_a, layouts.layout_b, refined.prediction, refined.registration)
+        rows["+ manhattan layout"].append(score_pair(pair, manhattan_estimate, 0.0))
         print(f"\r{k + 1}/{len(pairs)}", end="", file=sys.stderr, flush=True)
     print(file=sys.stderr)
     print(f"python bench/refine.py {' '.join(sys.argv[1:])}")

@@ -30,8 +30,8 @@ import cv2
 import numpy as np
 
 from gprcli.errors import InputError
-from gprcli.geometry.equirect import boundary_v_to_depth, ceiling_height_from_boundaries, depth_to_boundary_v
-from gprcli.layout import MIN_HEIGHT
+from gprcli.geometry.equirect import boundary_v_to_depth, depth_to_boundary_v
+from gprcli.layout import horizon_depth_from_boundaries
 from gprcli.types import Prediction
 
 REFERENCE_HEIGHT = 512  # image rows for which the pixel settings below are stated; other sizes scale
@@ -53,7 +53,7 @@ class BoundaryConfig:
         jump: ... which stops growing at this many pixels (a corner or an occlusion may jump).
         blur: Gaussian blur (sigma, pixels) before the image gradient.
         median: width of the running median of the offsets, in columns of 256 (scaled to other counts).
-            1 to 9 gave per-view IoU within 0.0015 of each other on the validation views (``--config
+            1, 3, 5, 7 and 9 gave per-view IoU 0.879 to 0.880 on the validation views (``--config
             '{"median": 5}'`` and so on); 7 is there for
             the plans, whose narrow spikes it removes (``docs/img/reconstruct_pair1.jpg``).
     """
@@ -171,7 +171,7 @@ def refine_floor(
     """The prediction with both views' floor boundaries refined on their images (any size, 2:1).
 
     Each view's ceiling boundary is then re-derived from the refined floor: the view's height comes from
-    the network's own two boundaries (:func:`~gprcli.geometry.equirect.ceiling_height_from_boundaries`),
+    the network's own two boundaries (as :func:`~gprcli.layout.horizon_depth_from_boundaries` gives it),
     and the ceiling is the refined floor's outline at that height, so the layout's depth is the refined
     floor's alone.
 
@@ -184,9 +184,7 @@ def refine_floor(
     floors, ceilings = [], []
     for k, image in enumerate((image_a, image_b)):
         floor = refine_boundary(prediction.floor_v[k], edge_gradients(image, config), config)
-        ceiling = np.minimum(prediction.ceiling_v[k], -1e-4)
-        own_floor = np.maximum(prediction.floor_v[k], 1e-4)
-        height = max(float(ceiling_height_from_boundaries(ceiling, own_floor)), MIN_HEIGHT)
+        _, height = horizon_depth_from_boundaries(prediction.ceiling_v[k], prediction.floor_v[k])
         floors.append(floor)
         ceilings.append(depth_to_boundary_v(boundary_v_to_depth(floor, 1.0), height - 1.0, floor=False))
     return dataclasses.replace(prediction, floor_v=np.stack(floors), ceiling_v=np.stack(ceilings))

@@ -17,8 +17,6 @@ from gprcli.geometry.equirect import (
 )
 from gprcli.geometry.polygon import from_shapely, largest_polygon, to_shapely
 
-MIN_HEIGHT = 1.05  # camera heights: a ceiling estimated lower than this is clamped to it
-
 
 @dataclass(frozen=True)
 class Layout:
@@ -87,7 +85,7 @@ def horizon_depth_from_boundaries(
     ceiling_v = np.minimum(ceiling_v, -1e-4)
     floor_v = np.maximum(floor_v, 1e-4)
     height = float(ceiling_height_from_boundaries(ceiling_v, floor_v))
-    height = max(height, MIN_HEIGHT)
+    height = max(height, 1.05)
     depth_floor = boundary_v_to_depth(floor_v, 1.0)
     depth_ceiling = boundary_v_to_depth(ceiling_v, height - 1.0)
     depth = np.minimum(0.5 * (depth_floor + depth_ceiling), max_depth)

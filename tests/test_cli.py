@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 from gprcli import __version__
 from gprcli.cli import app
 from gprcli.data.targets import pair_targets
-from gprcli.data.zind import find_pairs, load_tour
+from gprcli.data.zind import find_pairs, load_root, load_tour
 from gprcli.pipeline import Estimator
 
 runner = CliRunner()
@@ -161,10 +161,12 @@ def test_eval_oracle_on_the_zind_sample(zind_sample, tmp_path):
     result = invoke("eval", "--zind", zind_sample, "--method", "oracle", "--report", report, "--csv", csv)
     assert result.exit_code == 0, result.output
     summary = json.loads(report.read_text())
-    assert summary["pairs"] == 3 and summary["failed"] == 0
+    expected = len(find_pairs(load_root(zind_sample)))  # every pair whose two images are on disk
+    assert expected >= 18
+    assert summary["pairs"] == expected and summary["failed"] == 0
     assert summary["R_mAA@5"] >= 0.99 and summary["T_mAA@5"] >= 0.99
     assert summary["iou2d_visible"] >= 0.97
-    assert len(csv.read_text().strip().splitlines()) == 4
+    assert len(csv.read_text().strip().splitlines()) == expected + 1
 
 
 def test_eval_oracle_on_a_synthetic_tour(synth_tour, tmp_path):

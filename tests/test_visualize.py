@@ -30,7 +30,7 @@ from gprcli.visualize import (
 )
 from tests.helpers import room
 
-SAMPLE = Path("/work/shared/zind_sample/000")
+SAMPLE = Path(__file__).resolve().parents[2] / "shared" / "zind_sample" / "000"
 RED = (255, 0, 0)
 
 

@@ -25,7 +25,7 @@ from rich.table import Table
 from shapely.geometry import Polygon
 
 from gprcli import __version__
-from gprcli.atomic import write_text
+from gprcli.atomic import check_output_path, write_text
 from gprcli.errors import GprError, InputError
 from gprcli.layout import LayoutConfig
 from gprcli.metrics import AGGREGATE_KEYS
@@ -35,8 +35,13 @@ REFINE_OPTION = typer.Option(
     True, help="Refine the network's output with the images: floor boundaries on image edges, rotation on wall "
     "directions, translation direction on SIFT matches."
 )
+MIN_CONFIDENCE_OPTION = typer.Option(
+    None, "--min-confidence", min=0.0, max=1.0,
+    help="auto and sift: a pose whose confidence is below this fails (default: the verifier's calibrated threshold).",
+)
 METHOD_OPTION = typer.Option(
-    "auto", help="auto (the network's and SIFT's poses, the better-supported of the two), gprnet or sift."
+    "auto", help="auto (pose hypotheses from the wall directions, SIFT and the network, chosen by the image "
+    "evidence), sift (the same on image evidence alone) or gprnet (the network, refined with the images)."
 )
 
 app = typer.Typer(
@@ -95,6 +100,13 @@ def progress_bar(description: str, total: int | None):
         yield lambda n=1: bar.advance(task, n)
 
 
+def _check_outputs(*paths: str | os.PathLike | None) -> None:
+    """Fail before any long work when an output path cannot be written (a directory, say); None: no file."""
+    for path in paths:
+        if path is not None:
+            check_output_path(path)
+
+
 def _layout_config(layout: str) -> LayoutConfig:
     if layout not in ("raw", "manhattan"):
         raise InputError(f"--layout must be raw or manhattan, got {layout!r}")
@@ -128,6 +140,7 @@ def eval_command(
     try:
         if method != "oracle" and not require_images:
             raise InputError("--no-require-images only makes sense with --method oracle")
+        _check_outputs(report, csv_path)
         panos = load_root(zind, split=split, require_images=require_images)
         pairs = find_pairs(panos)
         found = len(pairs)
@@ -286,10 +299,13 @@ EXIT_INPUT = 2
 EXIT_FAILED = 3
 
 
-def _estimator(method: str, weights: Path | None, layout: str, refine: bool = True):
+def _estimator(method: str, weights: Path | None, layout: str, refine: bool = True,
+               min_confidence: float | None = None):
     from gprcli.pipeline import Estimator
+    from gprcli.registration.verifier import VerifierConfig
 
-    return Estimator(method, weights, _layout_config(layout), refine=refine)
+    verifier = VerifierConfig() if min_confidence is None else VerifierConfig(min_confidence=min_confidence)
+    return Estimator(method, weights, _layout_config(layout), refine=refine, verifier_config=verifier)
 
 
 @app.command("register")
@@ -302,13 +318,15 @@ def register_command(
     camera_height: float = typer.Option(1.6, "--camera-height", min=0.01, help="Camera height in metres."),
     layout: str = typer.Option(DEFAULT_LAYOUT, help="Per-view polygon: raw or manhattan."),
     refine: bool = REFINE_OPTION,
+    min_confidence: float | None = MIN_CONFIDENCE_OPTION,
 ) -> None:
     """Relative pose of B in A's frame: rotation, translation, inliers and confidence."""
     from gprcli.export.pose_json import pose_document, write_pose_json
     from gprcli.pipeline import register_files
 
     try:
-        estimate = register_files(a, b, _estimator(method, weights, layout, refine))
+        _check_outputs(output)
+        estimate = register_files(a, b, _estimator(method, weights, layout, refine, min_confidence))
         reg = estimate.registration
         doc = pose_document(reg, str(a), str(b), camera_height)
         if output is not None:
@@ -321,7 +339,8 @@ def register_command(
             typer.echo(f"pose written to {output} (status: failed)")
         raise typer.Exit(EXIT_FAILED)
     tx, tz = reg.a_from_b.translation
-    chosen = f": {doc['chosen_method']}'s pose" if "chosen_method" in doc else ""
+    chosen = (f": rotation from {doc['rotation_from']}, translation from {doc['translation_from']}"
+              if "rotation_from" in doc else "")
     typer.echo(f"B in A's frame ({method}{chosen}):")
     typer.echo(f"  rotation     {reg.a_from_b.rotation_deg:8.2f} deg")
     if doc["translation_scale_known"]:
@@ -344,6 +363,13 @@ def _side_file(option: str | None, enabled: bool) -> str | bool | None:
     return option if option else True
 
 
+def _side_path(option: str | bool | None, mesh: Path, suffix: str) -> Path | None:
+    """Where write_all puts a side file: True -> beside the mesh with the same stem, a path -> there."""
+    if option is True:
+        return mesh.with_suffix(suffix)
+    return Path(option) if option else None
+
+
 @app.command("reconstruct")
 def reconstruct_command(
     images: list[Path] = typer.Argument(
@@ -360,6 +386,7 @@ def reconstruct_command(
     ),
     layout: str = typer.Option(DEFAULT_LAYOUT, help="Per-view polygon: raw or manhattan."),
     refine: bool = REFINE_OPTION,
+    min_confidence: float | None = MIN_CONFIDENCE_OPTION,
     svg: str | None = typer.Option(None, help="SVG plan path (default: beside the mesh)."),
     dxf: str | None = typer.Option(None, help="DXF plan path (default: beside the mesh)."),
     json_path: str | None = typer.Option(None, "--json", help="Room JSON path (default: beside the mesh)."),
@@ -376,7 +403,10 @@ def reconstruct_command(
         if len(images) < 2:
             raise InputError("reconstruct needs at least two panoramas (use `gpr layout` for one)")
         mesh_format(output)
-        estimator = _estimator(method, weights, layout, refine)
+        sides = {".svg": _side_file(svg, not no_svg), ".dxf": _side_file(dxf, not no_dxf),
+                 ".json": _side_file(json_path, not no_json)}
+        _check_outputs(output, preview, *(_side_path(o, output, suffix) for suffix, o in sides.items()))
+        estimator = _estimator(method, weights, layout, refine, min_confidence)
         with progress_bar("registering pairs", len(images) * (len(images) - 1) // 2) as advance:
             result = reconstruct_files(images, estimator, camera_height, progress=advance)
         if result.plan is None:
@@ -402,9 +432,9 @@ def reconstruct_command(
         written = write_all(
             plan,
             output,
-            svg=_side_file(svg, not no_svg),
-            dxf=_side_file(dxf, not no_dxf),
-            json=_side_file(json_path, not no_json),
+            svg=sides[".svg"],
+            dxf=sides[".dxf"],
+            json=sides[".json"],
             extra=extra,
         )
         if preview is not None:
@@ -454,6 +484,7 @@ def layout_command(
 
     try:
         mesh_format(output)
+        _check_outputs(output, *(_side_path(True, output, suffix) for suffix in (".svg", ".dxf", ".json")))
         plan = layout_file(image, _estimator("gprnet", weights, layout, refine), camera_height)
         written = write_all(plan, output)
     except GprError as err:
@@ -485,6 +516,7 @@ def inspect_command(
         if chosen is None:
             keys = ", ".join(p.key for p in pairs[:5])
             raise InputError(f"no pair {pair!r} in {zind} (e.g. {keys})")
+        _check_outputs(output)
         inspect_pair(chosen, output, columns=columns, samples=samples)
     except GprError as err:
         fail(err)

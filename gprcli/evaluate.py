@@ -122,7 +122,10 @@ def evaluate(
         start = time.perf_counter()
         try:
             if method == "oracle":
-                estimate = estimate_from_prediction(pair_targets(pair, columns), layout_config, ransac_config, "oracle")
+                # Exact point-to-point correspondences fix the pose even where they all lie on one wall,
+                # and two of them suffice.
+                exact = dataclasses.replace(ransac_config, min_spread=0.0, min_inliers=2)
+                estimate = estimate_from_prediction(pair_targets(pair, columns), layout_config, exact, "oracle")
             else:
                 if pair.a.image_path is None or pair.b.image_path is None:
                     raise InputError(f"{pair.key}: images missing")

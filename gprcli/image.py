@@ -1,4 +1,4 @@
-"""Reading panoramas: JPEG or PNG, 8- or 16-bit, grey, RGB or RGBA, any 2:1 size."""
+"""Reading panoramas: JPEG or PNG, 8- or 16-bit, grey, RGB or RGBA, any 2:1 size from 256x128 up."""
 
 from __future__ import annotations
 
@@ -12,16 +12,23 @@ from gprcli.errors import InputError
 
 # Width and height may differ from 2:1 by this fraction (some cameras write 5376 x 2690, say).
 ASPECT_TOLERANCE = 0.01
+# Smallest panorama width (height: half of it) that still carries a room's layout; smaller input is an
+# error. Readers of training data pass their own minimum (the synthetic tours may be smaller).
+MIN_WIDTH = 256
 
 
-def read_panorama(path: str | os.PathLike, size: tuple[int, int] | None = None) -> np.ndarray:
+def read_panorama(
+    path: str | os.PathLike, size: tuple[int, int] | None = None, *, min_width: int = MIN_WIDTH
+) -> np.ndarray:
     """Read an equirectangular panorama as float32 RGB in [0, 1], shape (H, W, 3).
 
     Args:
         path: image file.
         size: (W, H) to resize to (area interpolation), or None to keep the file's size.
+        min_width: the smallest width accepted (height: half of it), checked on the file's own size.
     Raises:
-        InputError: the file is missing, unreadable, truncated or not 2:1; the message names the file.
+        InputError: the file is missing, unreadable, truncated, not 2:1 or smaller than ``min_width`` x
+            ``min_width / 2``; the message names the file.
     """
     path = Path(path)
     if not path.exists():
@@ -36,7 +43,7 @@ def read_panorama(path: str | os.PathLike, size: tuple[int, int] | None = None) 
     image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
     if image is None:
         raise InputError(f"{path}: not a readable JPEG or PNG image")
-    return to_rgb_float(image, path, size)
+    return to_rgb_float(image, path, size, min_width=min_width)
 
 
 def _looks_complete(data: np.ndarray) -> bool:
@@ -50,8 +57,15 @@ def _looks_complete(data: np.ndarray) -> bool:
     return True
 
 
-def to_rgb_float(image: np.ndarray, name: str | os.PathLike = "image", size=None) -> np.ndarray:
-    """Any OpenCV-decoded image (BGR order, grey, BGRA; uint8 or uint16) -> float32 RGB (H, W, 3)."""
+def to_rgb_float(
+    image: np.ndarray, name: str | os.PathLike = "image", size=None, *, min_width: int = MIN_WIDTH
+) -> np.ndarray:
+    """Any OpenCV-decoded image (BGR order, grey, BGRA; uint8 or uint16) -> float32 RGB (H, W, 3).
+
+    Raises:
+        InputError: not 2:1, or smaller than ``min_width`` x ``min_width / 2`` (before any resize to
+            ``size``); the message starts with ``name``.
+    """
     if image.dtype == np.uint16:
         image = image.astype(np.float32) / 65535.0
     elif image.dtype == np.uint8:
@@ -68,6 +82,8 @@ def to_rgb_float(image: np.ndarray, name: str | os.PathLike = "image", size=None
     h, w = image.shape[:2]
     if abs(w / h - 2.0) > 2.0 * ASPECT_TOLERANCE:
         raise InputError(f"{name}: {w}x{h} is not an equirectangular panorama (width must be 2 x height)")
+    if w < min_width or h < min_width // 2:
+        raise InputError(f"{name}: {w}x{h} is too small (at least {min_width}x{min_width // 2} is needed)")
     if size is not None:
         image = resize_panorama(image, size)
     return np.ascontiguousarray(image, dtype=np.float32)

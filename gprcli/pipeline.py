@@ -5,13 +5,13 @@ Methods that register a pair:
   moved onto the images' edges (:func:`gprcli.boundary.refine_floor`); RANSAC gives the pose, which is
   then refined with the images (:func:`refine_with_images`): the rotation snapped to the views' wall
   directions, the translation's direction from SIFT matches. ``refine=False`` turns off both refinements.
-- ``sift``: the network's boundaries give the layouts; SIFT bearings give the pose (:mod:`gprcli.sift`),
-  the layouts give the translation's length.
-- ``auto``: both of the above, and the pose under which more of the two layouts' co-visible boundary
-  points land on each other's outline (:func:`~gprcli.registration.layout_agreement`) wins; the network
-  where it alone registers, SIFT where it alone does. The CLI's default: on 100 synthetic validation
-  pairs it beat the refined network (R-mAA@10 0.941 against 0.934, T-mAA@10 0.932 against 0.911); on the
-  3 real ZInD sample pairs it kept the network's pose (``docs/model_card.md``).
+- ``auto`` (the CLI's default): the verifier (:mod:`gprcli.registration.verifier`). The rotation
+  hypotheses are the four multiples of 90 deg on the views' wall directions plus the network's and SIFT's
+  own rotations; each gets its translation from SIFT bearings (with the length from the layouts) and from
+  the network's correspondences; the SIFT matches that fit each pose and the layouts' agreement choose,
+  and the margin over the runner-up is the confidence. A pair the evidence does not decide fails.
+- ``sift``: the same verifier on image evidence alone (wall directions and SIFT bearings); the network
+  only gives the layouts, whose fit gives the translation's length.
 - ``oracle`` (evaluation only): ground-truth per-column targets fed through the same code as a model's.
 """
 
@@ -33,7 +33,8 @@ from gprcli.fusion import FloorPlan, fuse
 from gprcli.geometry.pose import Pose
 from gprcli.image import read_panorama, resize_panorama
 from gprcli.layout import Layout, LayoutConfig, layout_from_boundaries
-from gprcli.registration import RansacConfig, Registration, layout_agreement, register_prediction
+from gprcli.registration import RansacConfig, Registration, register_prediction
+from gprcli.registration.verifier import VerifierConfig
 from gprcli.types import Prediction
 
 if TYPE_CHECKING:
@@ -107,29 +108,6 @@ def estimate_refined(
     return fallback
 
 
-def choose_registration(network: PairEstimate, sift: Registration, config: RansacConfig) -> Registration:
-    """The ``auto`` method's pick between the network's registration and SIFT's (see the module docstring).
-
-    The network's pose is scored as RANSAC gave it, before its refinement (which fits the very outlines
-    the score measures and would favour it). The result has method "auto"; ``extra`` says which was
-    chosen and each candidate's agreement."""
-    candidates = {"gprnet": network.registration, "sift": sift}
-    agreement = {
-        name: layout_agreement(reg.extra.get("ransac_pose", reg.a_from_b), network.layout_a, network.layout_b,
-                               network.prediction, config)
-        if reg.ok and reg.extra.get("translation_scale_known", True) else None
-        for name, reg in candidates.items()
-    }
-    scored = [name for name in candidates if agreement[name] is not None]
-    if not scored:
-        reasons = "; ".join(f"{name}: {reg.reason or 'translation length unknown'}" for name, reg in candidates.items())
-        return Registration.failed(f"neither method registered the pair ({reasons})", "auto",
-                                   network.registration.correspondences, agreement=agreement)
-    chosen = max(scored, key=lambda name: agreement[name])
-    reg = candidates[chosen]
-    return dataclasses.replace(reg, method="auto", extra={**reg.extra, "chosen": chosen, "agreement": agreement})
-
-
 def refine_with_images(
     network: PairEstimate,
     frames: tuple[ManhattanFrame, ManhattanFrame],
@@ -189,6 +167,7 @@ class Estimator:
         ransac_config: RansacConfig = RansacConfig(),
         model=None,
         refine: bool = True,
+        verifier_config: VerifierConfig = VerifierConfig(),
     ):
         if method not in METHODS:
             raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
@@ -197,6 +176,7 @@ class Estimator:
         self.layout_config = layout_config
         self.ransac_config = ransac_config
         self.refine = refine
+        self.verifier_config = verifier_config
         if model is not None:
             self.__dict__["model"] = model  # an in-memory network (e.g. during training)
 
@@ -257,6 +237,7 @@ class Estimator:
         full_b = image_b if full_b is None else full_b
         if frames is None:
             frames = (self.wall_frame(full_a), self.wall_frame(full_b))
+        wall_frames = frames
         if any(f is None for f in frames):
             frames = None
         raw = self.predict(image_a, image_b)
@@ -268,26 +249,29 @@ class Estimator:
             from gprcli.sift import match_features
 
             matches = match_features(*features)
-        if frames is not None and network.registration.ok:
-            registration, matches = refine_with_images(network, frames, full_a, full_b, self.ransac_config, matches)
-            network = dataclasses.replace(network, registration=registration)
         if self.method == "gprnet":
+            if frames is not None and network.registration.ok:
+                registration, _ = refine_with_images(network, frames, full_a, full_b, self.ransac_config, matches)
+                network = dataclasses.replace(network, registration=registration)
             return network
-        from gprcli.sift import register_sift
+        from gprcli.registration.verifier import verify
+        from gprcli.sift import match_panoramas, register_sift
 
+        if matches is None:
+            matches = match_panoramas(full_a, full_b)
         layout_a, layout_b = network.layout_a, network.layout_b
-        sift = register_sift(
-            full_a,
-            full_b,
-            depth_a=layout_a.depth,
-            depth_b=layout_b.depth,
-            u_grid=prediction.u,
-            seed=self.ransac_config.seed,
-            matches=matches,
-        )
-        if self.method == "sift":
-            return PairEstimate(layout_a, layout_b, prediction, sift)
-        return PairEstimate(layout_a, layout_b, prediction, choose_registration(network, sift, self.ransac_config))
+        sift = register_sift(full_a, full_b, depth_a=layout_a.depth, depth_b=layout_b.depth, u_grid=prediction.u,
+                             seed=self.ransac_config.seed, matches=matches)
+        proposals = {"sift": sift.a_from_b.rotation_deg} if sift.ok else {}
+        config = self.verifier_config
+        if self.method == "auto" and network.registration.ok:
+            ransac_pose = network.registration.extra.get("ransac_pose", network.registration.a_from_b)
+            proposals["gprnet"] = ransac_pose.rotation_deg
+        elif self.method == "sift":  # images only: the network gives the layouts, not the pose
+            config = dataclasses.replace(config, agreement_weight=0.0, network_weight=0.0, network_translation=False)
+        registration = verify(layout_a, layout_b, prediction, wall_frames, matches, proposals, config,
+                              self.ransac_config, self.method)
+        return PairEstimate(layout_a, layout_b, prediction, registration)
 
 
 @dataclass(frozen=True)

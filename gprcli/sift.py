@@ -65,6 +65,9 @@ class SiftConfig:
         lowest_lat_deg: keypoints below this latitude (the tripod, the operator's feet) are dropped.
         max_width: panoramas wider than this are downsampled first (pixels).
         max_features: SIFT keypoints kept per crop (strongest first; 0 = all).
+        contrast_threshold: SIFT's contrast threshold (OpenCV's default is 0.04). Indoor walls are weakly
+            textured: 0.02 doubles the keypoints on the real ZInD views (about 680 against 380 per
+            panorama at 1024 wide) and the inliers of the right rotation with them.
         ratio: Lowe's ratio test threshold.
         mutual: keep only mutual nearest neighbours.
         threshold_px: RANSAC inlier threshold on the angular epipolar error, in panorama pixels
@@ -82,7 +85,8 @@ class SiftConfig:
     lowest_lat_deg: float = -70.0
     max_width: int = 2048
     max_features: int = 2000
-    ratio: float = 0.8
+    contrast_threshold: float = 0.02
+    ratio: float = 0.9
     mutual: bool = True
     threshold_px: float = 2.0
     hypotheses: int = 512
@@ -202,7 +206,7 @@ def extract_features(image: np.ndarray, config: SiftConfig = SiftConfig()) -> tu
     def detect(crop_maps):
         _, map_x, map_y = crop_maps
         crop = cv2.remap(padded, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        return cv2.SIFT_create(nfeatures=config.max_features).detectAndCompute(crop, None)
+        return cv2.SIFT_create(nfeatures=config.max_features, contrastThreshold=config.contrast_threshold).detectAndCompute(crop, None)
 
     # OpenCV's SIFT runs on one core and releases the GIL: the crops go to a thread per core (same
     # results as in turn, in half the time on 2 cores).

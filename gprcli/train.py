@@ -44,6 +44,9 @@ log = logging.getLogger(__name__)
 
 SCHEDULES = ("constant", "cosine")
 MIN_LR_FRACTION = 0.02
+# Training panoramas of any size are read: synthetic tours may be smaller than gprcli.image.MIN_WIDTH, the
+# minimum for user input, and the model sees every image at its own input size anyway.
+TRAIN_MIN_WIDTH = 0
 
 
 @dataclass(frozen=True)
@@ -141,6 +144,11 @@ class TrainConfig:
 # --------------------------------------------------------------------------------------------------
 # Data
 # --------------------------------------------------------------------------------------------------
+def _image_tensor(path: str | os.PathLike, size: tuple[int, int]) -> torch.Tensor:
+    """A training panorama as float RGB (3, H, W) in [0, 1], resized to ``size`` (W, H)."""
+    return torch.from_numpy(read_panorama(path, size, min_width=TRAIN_MIN_WIDTH)).permute(2, 0, 1)
+
+
 class PairDataset(Dataset):
     """ZInD pairs -> (image_a, image_b, GT Prediction, heights), augmented with exact GT.
 
@@ -172,8 +180,8 @@ class PairDataset(Dataset):
     def __getitem__(self, index: int):
         pair = self.pairs[index]
         target, heights = self.target(index), self.heights(index)
-        image_a = torch.from_numpy(read_panorama(pair.a.image_path, self.size)).permute(2, 0, 1)
-        image_b = torch.from_numpy(read_panorama(pair.b.image_path, self.size)).permute(2, 0, 1)
+        image_a = _image_tensor(pair.a.image_path, self.size)
+        image_b = _image_tensor(pair.b.image_path, self.size)
         if self.augment:
             rng = np.random.default_rng([self.seed, self.epoch, index])
             aug = Augmentation.draw(rng, self.columns)

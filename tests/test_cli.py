@@ -48,7 +48,8 @@ def test_register_writes_pose_json(pair, tiny_weights, oracle_predict, tmp_path)
     assert result.exit_code == 0, result.output
     doc = json.loads(out.read_text())
     assert doc["format"] == "gpr-pose/1" and doc["status"] == "ok" and doc["method"] == "auto"
-    assert doc["chosen_method"] in ("gprnet", "sift")  # the default method, auto, says which it kept
+    assert doc["rotation_from"] and doc["translation_from"] in ("bearings", "gprnet")  # auto says which cue
+    assert doc["hypotheses"] >= 1 and doc["margin"] > 0
     rot = doc["a_from_b"]["rotation_deg"]
     assert abs((rot - pair.a_from_b.rotation_deg + 180) % 360 - 180) < 1.0
     np.testing.assert_allclose(doc["a_from_b"]["translation"], pair.a_from_b.translation, atol=0.05)
@@ -113,6 +114,7 @@ def _write(path: Path, image: np.ndarray) -> Path:
     [
         (lambda d: d / "missing.jpg", "no such file"),
         (lambda d: _write(d / "square.png", np.zeros((64, 64, 3), np.uint8)), "not an equirectangular"),
+        (lambda d: _write(d / "tiny.png", np.zeros((32, 64, 3), np.uint8)), "64x32 is too small"),
         (lambda d: _write_bytes(d / "text.jpg", b"not an image"), "not a readable"),
         (lambda d: _write_bytes(d / "cut.jpg", cv2.imencode(".jpg", np.zeros((64, 128, 3), np.uint8))[1][:300].tobytes()),
          "truncated"),
@@ -126,6 +128,64 @@ def test_bad_inputs_exit_2_with_one_line(make, message, pair, tiny_weights, tmp_
     assert message in result.output and str(bad) in result.output
     assert "Traceback" not in result.output
     assert not out.exists()
+
+
+@pytest.fixture()
+def no_long_work(monkeypatch):
+    """Registration and evaluation replaced by a failure: a bad output path must stop the CLI before them."""
+
+    def never(*args, **kwargs):
+        raise AssertionError("the long work ran before the output paths were checked")
+
+    import gprcli.evaluate
+    import gprcli.pipeline
+
+    for module, name in ((gprcli.pipeline, "register_files"), (gprcli.pipeline, "reconstruct_files"),
+                         (gprcli.pipeline, "layout_file"), (gprcli.evaluate, "evaluate")):
+        monkeypatch.setattr(module, name, never)
+
+
+@pytest.mark.parametrize(
+    "args, taken",
+    [
+        (lambda p, t, d: ["register", p.a.image_path, p.b.image_path, "-o", d / "out"], "out"),
+        (lambda p, t, d: ["reconstruct", p.a.image_path, p.b.image_path, "-o", d / "room.obj"], "room.obj"),
+        (lambda p, t, d: ["reconstruct", p.a.image_path, p.b.image_path, "-o", d / "x.obj", "--svg", d / "out"],
+         "out"),
+        (lambda p, t, d: ["reconstruct", p.a.image_path, p.b.image_path, "-o", d / "x.obj", "--preview", d / "out"],
+         "out"),
+        (lambda p, t, d: ["reconstruct", p.a.image_path, p.b.image_path, "-o", d / "room.obj"], "room.dxf"),
+        (lambda p, t, d: ["layout", p.a.image_path, "-o", d / "room.glb"], "room.json"),
+        (lambda p, t, d: ["eval", "--zind", t, "--report", d / "out"], "out"),
+        (lambda p, t, d: ["eval", "--zind", t, "--csv", d / "out"], "out"),
+        (lambda p, t, d: ["inspect", "--zind", t, "-o", d / "out"], "out"),
+    ],
+    ids=["register", "reconstruct", "svg", "preview", "dxf-beside-mesh", "layout-json", "report", "csv",
+         "inspect"],
+)
+def test_an_output_that_is_a_directory_exits_2_with_one_line(args, taken, pair, synth_tour, tiny_weights,
+                                                            no_long_work, tmp_path):
+    (tmp_path / taken).mkdir()
+    argv = args(pair, synth_tour, tmp_path)
+    if argv[0] in ("register", "reconstruct", "layout"):
+        argv += ["--weights", tiny_weights]
+    result = invoke(*argv)
+    assert result.exit_code == 2, result.output
+    assert result.output.strip().splitlines() == [f"error: {tmp_path / taken}: is a directory, not a file"]
+    assert (tmp_path / taken).is_dir() and not any((tmp_path / taken).iterdir())
+
+
+def test_an_output_below_a_file_exits_2_and_a_missing_folder_is_made(pair, tiny_weights, oracle_predict,
+                                                                    tmp_path):
+    (tmp_path / "file").write_text("not a folder")
+    out = tmp_path / "file" / "pose.json"
+    result = invoke("register", pair.a.image_path, pair.b.image_path, "-o", out, "--weights", tiny_weights)
+    assert result.exit_code == 2 and f"{out}: {tmp_path / 'file'} is not a directory" in result.output
+    assert "Traceback" not in result.output
+    out = tmp_path / "new" / "folder" / "pose.json"
+    result = invoke("register", pair.a.image_path, pair.b.image_path, "-o", out, "--weights", tiny_weights)
+    assert result.exit_code == 0, result.output
+    assert json.loads(out.read_text())["status"] == "ok"
 
 
 @pytest.mark.parametrize(
@@ -169,6 +229,16 @@ def test_eval_oracle_on_the_zind_sample(zind_sample, tmp_path):
     assert len(csv.read_text().strip().splitlines()) == expected + 1
 
 
+def test_eval_oracle_registers_every_annotated_pair_of_the_sample(zind_sample, tmp_path):
+    """Exact correspondences fix the pose even when they lie on one wall or are only a few."""
+    report = tmp_path / "report.json"
+    result = invoke("eval", "--zind", zind_sample, "--method", "oracle", "--no-require-images", "--report", report)
+    assert result.exit_code == 0, result.output
+    summary = json.loads(report.read_text())
+    assert summary["pairs"] == len(find_pairs(load_root(zind_sample, require_images=False)))
+    assert summary["failed"] == 0 and summary["T_mAA@5"] >= 0.99
+
+
 def test_eval_oracle_on_a_synthetic_tour(synth_tour, tmp_path):
     report = tmp_path / "report.json"
     result = invoke("eval", "--zind", synth_tour, "--method", "oracle", "--report", report)
@@ -207,7 +277,7 @@ def test_register_auto_picks_a_method_and_says_which(pair, tiny_weights, oracle_
                     "--method", "auto")
     assert result.exit_code == 0, result.output
     doc = json.loads(out.read_text())
-    assert doc["method"] == "auto" and doc["chosen_method"] in ("gprnet", "sift")
+    assert doc["method"] == "auto" and "rotation_from" in doc
     rot = doc["a_from_b"]["rotation_deg"]
     assert abs((rot - pair.a_from_b.rotation_deg + 180) % 360 - 180) < 1.0
 

@@ -8,7 +8,7 @@ from gprcli.geometry.polygon import iou
 from gprcli.geometry.pose import Pose
 from gprcli.registration import register_prediction
 from tests.helpers import room
-from tests.test_registration import GT, two_views
+from tests.registration.test_network import GT, two_views
 
 
 def test_two_registered_views_fuse_to_the_room():

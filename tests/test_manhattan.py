@@ -9,7 +9,7 @@ from gprcli.geometry import equirect as eq
 from gprcli.geometry.pose import Pose
 from gprcli.manhattan import ManhattanFrame, manhattan_frame, snap_registration, snap_rotation
 from gprcli.registration import RansacConfig, register_prediction
-from tests.test_registration import GT, pose_error, two_views
+from tests.registration.test_network import GT, pose_error, two_views
 
 
 def box_panorama(yaw_deg: float, camera=(0.7, -0.4), half=(2.5, 1.8), width=1024) -> np.ndarray:

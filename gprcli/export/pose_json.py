@@ -37,8 +37,11 @@ def pose_document(registration: Registration, a: str, b: str, camera_height_m: f
         "method": reg.method,
         "translation_scale_known": bool(reg.extra.get("translation_scale_known", True)),
     }
-    if "chosen" in reg.extra:  # the auto method: which method's pose this is
-        doc["chosen_method"] = reg.extra["chosen"]
+    if "rotation_from" in reg.extra:  # the verifier (auto, sift): which cue gave each part of the pose
+        doc["rotation_from"] = reg.extra["rotation_from"]
+        doc["translation_from"] = reg.extra["translation_from"]
+        doc["margin"] = reg.extra["margin"]
+        doc["hypotheses"] = len(reg.extra["hypotheses"])
     if "manhattan" in reg.extra:  # the network's pose refined with the images (pipeline.refine_with_images)
         doc["rotation_snapped"] = bool(reg.extra["manhattan"]["snapped"])
         doc["direction_from_sift"] = reg.extra.get("sift_direction", {}).get("change_deg") is not None

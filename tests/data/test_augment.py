@@ -6,7 +6,7 @@ from gprcli.data.augment import augment, mirror, roll_view, swap
 from gprcli.geometry import equirect as eq
 from gprcli.geometry.pose import Pose
 from tests.helpers import room
-from tests.test_registration import GT, two_views
+from tests.registration.test_network import GT, two_views
 
 N = 64
 

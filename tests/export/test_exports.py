@@ -20,6 +20,7 @@ import trimesh
 from shapely.geometry import Point, Polygon
 from shapely.ops import unary_union
 
+from gprcli.atomic import check_output_path, write_text
 from gprcli.errors import GeometryError, InputError
 from gprcli.export import (
     plan_image,
@@ -450,6 +451,26 @@ def test_failed_write_keeps_previous_file(tmp_path, monkeypatch, writer, name, p
     monkeypatch.undo()
     assert good.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == [name]  # no temp file left
+
+
+@pytest.mark.parametrize("writer, name", [(write_mesh, "room.obj"), (write_dxf, "plan.dxf"),
+                                          (write_svg, "plan.svg"), (write_room_json, "room.json")])
+def test_a_directory_as_target_is_an_input_error(tmp_path, writer, name):
+    (tmp_path / name).mkdir()
+    with pytest.raises(InputError, match=f"{re.escape(str(tmp_path / name))}: is a directory, not a file"):
+        writer(l_plan(), tmp_path / name)
+    assert [p.name for p in tmp_path.iterdir()] == [name] and not any((tmp_path / name).iterdir())
+
+
+def test_atomic_writes_make_missing_folders_but_not_through_a_file(tmp_path):
+    write_text(tmp_path / "a" / "b" / "c.txt", "hello")
+    assert (tmp_path / "a" / "b" / "c.txt").read_text() == "hello"
+    with pytest.raises(InputError, match=r"c\.txt is not a directory"):
+        write_text(tmp_path / "a" / "b" / "c.txt" / "d" / "e.txt", "no")
+    with pytest.raises(InputError, match="is a directory"):
+        check_output_path(tmp_path / "a")
+    assert check_output_path(tmp_path / "x" / "y.json") == tmp_path / "x" / "y.json"
+    assert sorted(p.name for p in (tmp_path / "a" / "b").iterdir()) == ["c.txt"]
 
 
 def test_the_pose_json_writer_does_not_load_the_mesh_and_dxf_libraries():

@@ -1,0 +1,156 @@
+"""The layout cue: how well each view's co-visible boundary points land on the other view's outline.
+
+Under a pose, every co-visible boundary point of B must land on A's outline and every one of A's on B's.
+:func:`outline_residuals` measures it, :func:`layout_agreement` turns it into a score for a pose from any
+method, and :func:`refine_pose` moves a pose to fit it (Gauss-Newton).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gprcli.geometry.pose import Pose
+from gprcli.layout import Layout
+from gprcli.registration.rigid import RansacConfig
+from gprcli.types import Prediction
+
+
+def nearest_on_polygon(points: np.ndarray, polygon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For (M, 2) points, the nearest point on a polygon's boundary and that edge's unit normal."""
+    start = polygon
+    edge = np.roll(polygon, -1, axis=0) - polygon
+    length2 = np.maximum((edge**2).sum(1), 1e-12)
+    rel = points[:, None, :] - start[None]  # (M, K, 2)
+    t = np.clip((rel * edge[None]).sum(-1) / length2[None], 0.0, 1.0)
+    foot = start[None] + t[..., None] * edge[None]
+    nearest = np.argmin(((points[:, None, :] - foot) ** 2).sum(-1), axis=1)
+    rows = np.arange(len(points))
+    normal = np.stack([-edge[:, 1], edge[:, 0]], -1) / np.sqrt(length2)[:, None]
+    return foot[rows, nearest], normal[nearest]
+
+
+def outline_residuals(
+    theta_deg: float,
+    t: np.ndarray,
+    layout_a: Layout,
+    layout_b: Layout,
+    prediction: Prediction,
+    config: RansacConfig,
+    min_covisibility: float = 0.5,
+) -> tuple[np.ndarray, np.ndarray]:
+    """How far each view's co-visible boundary points land from the other view's outline under a pose.
+
+    B's points go into A's frame and are measured against A's outline, A's into B's against B's; each
+    signed point-to-edge distance is divided by the point's distance from its own camera (at least
+    ``min_scale``; boundary errors grow with it). Returns residuals (M,) and their Jacobian (M, 3) in
+    (theta radians, tx, tz).
+    """
+    points_b = layout_b.points[prediction.covisibility[1] >= min_covisibility]
+    points_a = layout_a.points[prediction.covisibility[0] >= min_covisibility]
+    scale = np.maximum(np.linalg.norm(np.concatenate([points_b, points_a]), axis=1), config.min_scale)
+    forward = Pose(theta_deg, tuple(t))
+    q = forward.apply(points_b)  # B's points in A's frame: R p_b + t
+    foot, normal = nearest_on_polygon(q, layout_a.raw_polygon)
+    r_b = ((q - foot) * normal).sum(1)
+    rel = q - np.asarray(t)  # R p_b, whose derivative in theta is (z, -x)
+    j_b = np.stack([normal[:, 0] * rel[:, 1] - normal[:, 1] * rel[:, 0], normal[:, 0], normal[:, 1]], -1)
+    p = forward.inverse().apply(points_a)  # A's points in B's frame: R(-theta) (p_a - t)
+    foot, normal = nearest_on_polygon(p, layout_b.raw_polygon)
+    r_a = ((p - foot) * normal).sum(1)
+    c, s = math.cos(math.radians(theta_deg)), math.sin(math.radians(theta_deg))
+    # d p / d t = -R(-theta), whose rows are (c, -s) and (s, c) for (x, z); d p / d theta = (-z, x) of p
+    n_rt = -np.stack([normal[:, 0] * c + normal[:, 1] * s, -normal[:, 0] * s + normal[:, 1] * c], -1)
+    j_a = np.concatenate([(-normal[:, 0] * p[:, 1] + normal[:, 1] * p[:, 0])[:, None], n_rt], -1)
+    return np.concatenate([r_b, r_a]) / scale, np.concatenate([j_b, j_a]) / scale[:, None]
+
+
+def layout_agreement(pose: Pose, layout_a: Layout, layout_b: Layout, prediction: Prediction,
+                     config: RansacConfig = RansacConfig()) -> float:
+    """Fraction of both views' co-visible boundary points that land within ``refine_threshold`` of the
+    other view's outline under ``pose`` (0 when there are none): a score for a pose from any method."""
+    r, _ = outline_residuals(pose.rotation_deg, pose.t, layout_a, layout_b, prediction, config)
+    return float(np.mean(np.abs(r) < config.refine_threshold)) if len(r) else 0.0
+
+
+def refine_pose(
+    pose: Pose,
+    layout_a: Layout,
+    layout_b: Layout,
+    prediction: Prediction,
+    config: RansacConfig,
+    fix_rotation: bool = False,
+) -> tuple[Pose, bool]:
+    """Refine a pose by aligning each view's co-visible boundary points with the other view's outline.
+
+    RANSAC's pose rests on the predicted correspondences; the layouts themselves say more about the
+    pose: every co-visible boundary point of B must land on A's outline, and every one of A's on B's.
+    Gauss-Newton on :func:`outline_residuals`; points farther off than ``refine_threshold`` are outliers.
+    The refined pose is kept if at least as many points fit it as fitted the original. With
+    ``fix_rotation`` only the translation moves.
+    Returns (pose, whether it was refined).
+    """
+    if config.refine_iterations <= 0:
+        return pose, False
+    theta, t = pose.rotation_deg, pose.t.copy()
+    r, _ = outline_residuals(theta, t, layout_a, layout_b, prediction, config)
+    if len(r) < config.min_inliers:
+        return pose, False
+    start_inliers = int((np.abs(r) < config.refine_threshold).sum())
+    for _ in range(config.refine_iterations):
+        r, jac = outline_residuals(theta, t, layout_a, layout_b, prediction, config)
+        inlier = np.abs(r) < config.refine_threshold
+        if inlier.sum() < 3:
+            return pose, False
+        if fix_rotation:
+            step = np.concatenate([[0.0], np.linalg.lstsq(jac[inlier, 1:], -r[inlier], rcond=None)[0]])
+        else:
+            step = np.linalg.lstsq(jac[inlier], -r[inlier], rcond=None)[0]
+        theta += math.degrees(step[0])
+        t = t + step[1:]
+        if abs(step[0]) < 1e-7 and np.abs(step[1:]).max() < 1e-7:
+            break
+    r, _ = outline_residuals(theta, t, layout_a, layout_b, prediction, config)
+    if int((np.abs(r) < config.refine_threshold).sum()) < start_inliers:
+        return pose, False
+    return Pose(theta, tuple(t)), True
+
+
+def best_length_along(
+    rotation_deg: float,
+    phi_deg: float,
+    layout_a: Layout,
+    layout_b: Layout,
+    prediction: Prediction,
+    config: RansacConfig = RansacConfig(),
+    lengths: np.ndarray | None = None,
+) -> tuple[float, float]:
+    """The translation length along a known direction under which the layouts fit each other best.
+
+    Bearings give the direction of B's centre but not its distance; the layouts do. Each candidate length
+    (camera heights; default 80 log-spaced from 0.1 to 12) is scored by the MSAC cost of
+    :func:`outline_residuals` (truncated at ``refine_threshold``); the best is refined by a parabola
+    through its neighbours' costs in log length. Args: the rotation and the direction (longitude of B's
+    centre in A's frame), degrees. Returns (length, its :func:`layout_agreement`).
+    """
+    if lengths is None:
+        lengths = np.geomspace(0.1, 12.0, 80)
+    d = np.array([math.sin(math.radians(phi_deg)), math.cos(math.radians(phi_deg))])
+    limit = config.refine_threshold
+
+    def cost(length: float) -> float:
+        r, _ = outline_residuals(rotation_deg, length * d, layout_a, layout_b, prediction, config)
+        return float(np.mean(np.minimum(r * r, limit * limit))) if len(r) else limit * limit
+
+    costs = np.array([cost(x) for x in lengths])
+    best = int(np.argmin(costs))
+    length = float(lengths[best])
+    if 0 < best < len(lengths) - 1:
+        c0, c1, c2 = costs[best - 1: best + 2]
+        curvature = c0 - 2.0 * c1 + c2
+        if curvature > 0:
+            step = math.log(lengths[best + 1] / lengths[best])
+            length *= math.exp(float(np.clip(0.5 * (c0 - c2) / curvature, -1.0, 1.0)) * step)
+    pose = Pose(rotation_deg, tuple(length * d))
+    return length, layout_agreement(pose, layout_a, layout_b, prediction, config)

@@ -1,0 +1,206 @@
+"""The verifier: every rotation hypothesis gets a full pose from each cue, and the image evidence chooses.
+
+For each rotation (:mod:`gprcli.registration.hypotheses`):
+1. The bearing cue (:mod:`gprcli.registration.bearings`): the translation direction that the most SIFT
+   matches fit, and how many do.
+2. The network's cue: its matched floor points give the translation with the rotation held
+   (:func:`~gprcli.registration.network.translation_given_rotation`), refined on the outlines.
+3. Up to two full poses: the bearing direction (where enough matches fit it) with the length under which
+   the layouts fit best (:func:`~gprcli.registration.outline.best_length_along`), and the network's
+   translation.
+4. Each pose is scored (:func:`score`) by the SIFT matches that fit it and by the layout cue, its
+   :func:`~gprcli.registration.outline.layout_agreement`; the better one stands for the rotation.
+
+The hypothesis with the highest score wins. Its confidence is the logistic of the margin over the
+best hypothesis of another rotation (:func:`confidence_from_margin`): two rotations the evidence cannot
+tell apart, or a pair with no shared evidence, is reported as failed instead of guessed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from gprcli.geometry.pose import Pose, wrap_degrees
+from gprcli.layout import Layout
+from gprcli.registration.bearings import BearingConfig, BearingFit, directions_given_rotations, inliers_at
+from gprcli.registration.hypotheses import Hypothesis, HypothesisConfig, rotation_hypotheses
+from gprcli.registration.network import match_points, translation_given_rotation
+from gprcli.registration.outline import best_length_along, layout_agreement, refine_pose
+from gprcli.registration.result import Registration
+from gprcli.registration.rigid import RansacConfig
+from gprcli.types import Prediction
+
+if TYPE_CHECKING:
+    from gprcli.manhattan import ManhattanFrame
+    from gprcli.sift import Matches
+
+
+@dataclass(frozen=True)
+class VerifierConfig:
+    """Settings of the verifier.
+
+    Attributes:
+        bearing, hypotheses: settings of those parts.
+        min_bearing_inliers: fewer SIFT inliers leave a hypothesis the network's translation direction.
+        length_candidates: translation lengths tried along the bearing direction
+            (:func:`~gprcli.registration.outline.best_length_along`).
+        network_translation: use the network's correspondences for the translation where the bearings
+            cannot give it (off: such a hypothesis keeps a zero translation; ``--method sift``).
+        agreement_weight: what a layout agreement of 1 is worth in SIFT inliers (:func:`score`).
+        network_weight: what one of the network's inliers (with the rotation held) is worth.
+        margin_scale: the margin (in score units) at which the confidence is 0.73 (logistic of 1).
+        margin_offset: the margin at which it is 0.5.
+        min_confidence: below it the pair is reported as failed.
+    """
+
+    bearing: BearingConfig = field(default_factory=BearingConfig)
+    hypotheses: HypothesisConfig = field(default_factory=HypothesisConfig)
+    min_bearing_inliers: int = 5
+    length_candidates: int = 40
+    network_translation: bool = True
+    agreement_weight: float = 0.0
+    network_weight: float = 0.0
+    margin_scale: float = 2.0
+    margin_offset: float = 2.0
+    min_confidence: float = 0.5
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """One hypothesis, its pose and what each cue says of it."""
+
+    hypothesis: Hypothesis
+    pose: Pose
+    bearing_inliers: int
+    network_inliers: int
+    agreement: float
+    translation_source: str
+    score: float
+
+    def to_dict(self) -> dict:
+        return {"rotation_deg": self.pose.rotation_deg, "source": self.hypothesis.source,
+                "translation": list(self.pose.translation), "translation_source": self.translation_source,
+                "bearing_inliers": self.bearing_inliers, "network_inliers": self.network_inliers,
+                "agreement": self.agreement, "score": self.score}
+
+
+def score(bearing_inliers: int, agreement: float, network_inliers: int, config: VerifierConfig) -> float:
+    """A hypothesis' score, in units of SIFT inliers."""
+    return bearing_inliers + config.agreement_weight * agreement + config.network_weight * network_inliers
+
+
+def confidence_from_margin(margin: float, config: VerifierConfig) -> float:
+    """Logistic of (margin - offset) / scale, in (0, 1)."""
+    return float(1.0 / (1.0 + math.exp(-(margin - config.margin_offset) / config.margin_scale)))
+
+
+def gather_evidence(
+    hypotheses: list[Hypothesis],
+    layout_a: Layout,
+    layout_b: Layout,
+    prediction: Prediction,
+    matches: Matches | None,
+    config: VerifierConfig = VerifierConfig(),
+    ransac: RansacConfig = RansacConfig(),
+) -> list[Evidence]:
+    """Steps 1 to 4 of the module docstring: every hypothesis with its best-scored translation."""
+    points_a, points_b, weights = match_points(layout_a, layout_b, prediction)
+    rotations = [h.rotation_deg for h in hypotheses]
+    if matches is not None and len(matches):
+        fits = directions_given_rotations(rotations, matches.bearings_a, matches.bearings_b, matches.width,
+                                          config.bearing)
+    else:
+        fits = [BearingFit(r, None, 0, np.zeros(0, bool)) for r in rotations]
+    out = []
+    for hypothesis, fit in zip(hypotheses, fits, strict=True):
+        rotation = hypothesis.rotation_deg
+        candidates = []  # (translation source, pose, its layout agreement)
+        if fit.phi_deg is not None and fit.inliers >= config.min_bearing_inliers:
+            length, agreement = best_length_along(rotation, fit.phi_deg, layout_a, layout_b, prediction, ransac,
+                                                  np.geomspace(0.1, 12.0, config.length_candidates))
+            d = np.array([math.sin(math.radians(fit.phi_deg)), math.cos(math.radians(fit.phi_deg))])
+            candidates.append(("bearings", Pose(rotation, tuple(length * d)), agreement))
+        t_net, n_net = (translation_given_rotation(rotation, points_a, points_b, weights, ransac)
+                        if config.network_translation else (None, 0))
+        if t_net is not None:
+            pose = refine_pose(Pose(rotation, tuple(t_net)), layout_a, layout_b, prediction, ransac,
+                               fix_rotation=True)[0]
+            candidates.append(("gprnet", pose, layout_agreement(pose, layout_a, layout_b, prediction, ransac)))
+        if not candidates:
+            pose = Pose(rotation, (0.0, 0.0))
+            candidates.append(("none", pose, layout_agreement(pose, layout_a, layout_b, prediction, ransac)))
+        best = None
+        for source, pose, agreement in candidates:
+            if source == "bearings":
+                count = fit.inliers
+            elif matches is not None and np.linalg.norm(pose.t) > 0:
+                count = inliers_at(rotation, math.degrees(math.atan2(*pose.t)), matches.bearings_a,
+                                   matches.bearings_b, matches.width, config.bearing)
+            else:
+                count = 0
+            evidence = Evidence(hypothesis, pose, count, n_net, agreement, source,
+                                score(count, agreement, n_net, config))
+            if best is None or evidence.score > best.score:
+                best = evidence
+        out.append(best)
+    return out
+
+
+def choose(evidence: list[Evidence], config: VerifierConfig = VerifierConfig()) -> tuple[int, float]:
+    """Index of the best-scored evidence and its margin over the best one of another rotation (more than
+    ``hypotheses.merge_deg`` away); the margin is the best score itself when there is no other."""
+    scores = [e.score for e in evidence]
+    best = int(np.argmax(scores))
+    rotation = evidence[best].pose.rotation_deg
+    others = [e.score for e in evidence
+              if abs(wrap_degrees(e.pose.rotation_deg - rotation)) >= config.hypotheses.merge_deg]
+    return best, scores[best] - (max(others) if others else 0.0)
+
+
+def verify(
+    layout_a: Layout,
+    layout_b: Layout,
+    prediction: Prediction,
+    frames: tuple[ManhattanFrame | None, ManhattanFrame | None],
+    matches: Matches | None,
+    proposals: dict[str, float] | None = None,
+    config: VerifierConfig = VerifierConfig(),
+    ransac: RansacConfig = RansacConfig(),
+    method: str = "auto",
+) -> Registration:
+    """Register B to A from the hypotheses and the evidence (the module docstring).
+
+    Args:
+        layout_a, layout_b, prediction: the views' layouts and the network's per-column prediction.
+        frames: the views' wall directions (None where not measured).
+        matches: the pair's SIFT matches (None: the bearing cue is silent).
+        proposals: other methods' rotations (degrees) by name, see :func:`rotation_hypotheses`.
+    Returns:
+        The winner as a :class:`Registration` (inliers: its SIFT inliers; correspondences: the tentative
+        matches), or failed with the reason when its confidence is under ``min_confidence``.
+        ``extra["hypotheses"]`` lists every hypothesis' evidence, ``extra["margin"]`` the winner's margin,
+        ``extra["rotation_from"]`` / ``extra["translation_from"]`` which cue gave each part of its pose.
+    """
+    hypotheses = rotation_hypotheses(*frames, proposals, config.hypotheses)
+    evidence = gather_evidence(hypotheses, layout_a, layout_b, prediction, matches, config, ransac)
+    best, margin = choose(evidence, config)
+    winner = evidence[best]
+    confidence = confidence_from_margin(margin, config)
+    tentative = 0 if matches is None else len(matches)
+    extra = {"hypotheses": [e.to_dict() for e in evidence], "margin": margin,
+             "rotation_from": winner.hypothesis.source, "translation_from": winner.translation_source,
+             "verifier_confidence": confidence, "translation_scale_known": True}
+    if confidence < config.min_confidence:
+        reason = (f"the image evidence does not decide the rotation (best {winner.pose.rotation_deg:.1f} deg "
+                  f"with {winner.bearing_inliers} of {tentative} SIFT matches, margin {margin:.1f}; "
+                  f"confidence {confidence:.2f} < {config.min_confidence:.2f})")
+        failed = Registration.failed(reason, method, tentative, **extra)
+        return failed
+    return Registration("ok", winner.pose, "", winner.bearing_inliers, tentative, confidence, method, extra)
+
+
+__all__ = ["VerifierConfig", "Evidence", "score", "confidence_from_margin", "gather_evidence", "choose", "verify"]

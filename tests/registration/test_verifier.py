@@ -1,0 +1,147 @@
+"""Hypotheses, the bearing cue and the verifier, on synthetic bearings and a ray-cast square room."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from gprcli.geometry import equirect as eq
+from gprcli.geometry.pose import Pose, wrap_degrees
+from gprcli.geometry.upright import rotate_y
+from gprcli.manhattan import ManhattanFrame, manhattan_frame
+from gprcli.registration.bearings import directions_given_rotations
+from gprcli.registration.hypotheses import HypothesisConfig, rotation_hypotheses
+from gprcli.registration.network import match_points, translation_given_rotation
+from gprcli.registration.outline import best_length_along, layout_agreement
+from gprcli.registration.verifier import VerifierConfig, confidence_from_margin, verify
+from gprcli.sift import match_panoramas
+from tests.registration.test_network import two_views
+from tests.test_sift import TEXELS_PER_UNIT, _texture
+
+GT = Pose(-118.0, (1.0, 0.6))  # a_from_b of the square room's pair
+CENTRE, HALF = np.array([-0.6, 0.4]), 2.5  # the square room in A's frame (X, Z), camera heights
+CEILING = 1.6  # above the camera
+
+
+def _bearings(pose: Pose, m: int = 200, seed: int = 0):
+    """Unit bearings of m random points of a room-sized box seen from A (origin) and B (``pose``)."""
+    rng = np.random.default_rng(seed)
+    points = np.stack([rng.uniform(-4, 4, m), rng.uniform(-1, 1.6, m), rng.uniform(-4, 4, m)], -1)
+    fa = points / np.linalg.norm(points, axis=1, keepdims=True)
+    in_b = rotate_y(points - np.array([pose.t[0], 0.0, pose.t[1]]), -pose.rotation_rad)
+    return fa, in_b / np.linalg.norm(in_b, axis=1, keepdims=True)
+
+
+def test_bearing_cue_recovers_the_direction_and_prefers_the_right_rotation():
+    pose = Pose(33.0, (1.2, -0.7))
+    fa, fb = _bearings(pose)
+    right, wrong = directions_given_rotations([33.0, 123.0], fa, fb, 1024)
+    phi = math.degrees(math.atan2(1.2, -0.7)) % 360.0
+    assert abs(wrap_degrees(right.phi_deg - phi)) < 0.05
+    assert right.inliers == len(fa) and right.inlier_mask.all()
+    assert wrong.inliers < len(fa) / 4
+
+
+def test_bearing_cue_without_matches_is_silent():
+    (fit,) = directions_given_rotations([10.0], np.zeros((0, 3)), np.zeros((0, 3)), 1024)
+    assert fit.phi_deg is None and fit.inliers == 0
+
+
+def test_convention_rotation_hypotheses_are_the_wall_multiples_first():
+    a, b = ManhattanFrame(30.0, 3.0), ManhattanFrame(10.0, 3.0)  # theta = 20 + k 90
+    hyps = rotation_hypotheses(a, b, {"gprnet": 23.0, "sift": -45.0})
+    assert [round(h.rotation_deg, 6) for h in hyps] == [20.0, 110.0, -160.0, -70.0, -45.0]
+    assert [h.source for h in hyps] == ["walls+0", "walls+90", "walls+180", "walls+270", "sift"]
+
+
+def test_rotation_hypotheses_sweep_without_wall_directions():
+    hyps = rotation_hypotheses(ManhattanFrame(0.0, 1.0), None, {"gprnet": 5.0},
+                               HypothesisConfig(sweep_deg=30.0))
+    assert hyps[0].source == "gprnet" and len(hyps) == 12  # 0 deg merges into the proposal at 5
+    assert all(h.source == "sweep" for h in hyps[1:])
+
+
+def test_network_translation_given_the_rotation_is_exact_on_exact_correspondences():
+    layout_a, layout_b, pred = two_views("L")
+    points_a, points_b, weights = match_points(layout_a, layout_b, pred)
+    from tests.registration.test_network import GT as L_GT
+
+    t, inliers = translation_given_rotation(L_GT.rotation_deg, points_a, points_b, weights)
+    np.testing.assert_allclose(t, L_GT.t, atol=2e-3)
+    assert inliers > 100
+
+
+def test_best_length_along_the_true_direction():
+    from tests.registration.test_network import GT as L_GT
+
+    layout_a, layout_b, pred = two_views("L")
+    phi = math.degrees(math.atan2(*L_GT.t))
+    length, agreement = best_length_along(L_GT.rotation_deg, phi, layout_a, layout_b, pred)
+    assert length == pytest.approx(np.linalg.norm(L_GT.t), rel=0.05) and agreement > 0.9
+
+
+def test_confidence_from_margin_is_monotonic_and_centred_on_the_offset():
+    config = VerifierConfig()
+    assert confidence_from_margin(config.margin_offset, config) == pytest.approx(0.5)
+    values = [confidence_from_margin(m, config) for m in (0.0, 2.0, 5.0, 20.0)]
+    assert values == sorted(values) and values[-1] > 0.99
+
+
+def render_square_room(pose: Pose, width: int = 1024) -> np.ndarray:
+    """Equirect RGB float of the square room from a camera at ``pose`` (a_from_view): four walls of one
+    grey, a plain ceiling, a textured floor. The room looks the same after a quarter turn about its centre
+    except for the floor."""
+    h = width // 2
+    rows, cols = np.mgrid[0:h, 0:width]
+    rays = rotate_y(eq.uv_to_ray(eq.column_to_u(cols, width), eq.row_to_v(rows, h)), pose.rotation_rad)
+    origin = np.array([pose.t[0], 0.0, pose.t[1]])
+    bounds = np.array([[CENTRE[0] - HALF, CENTRE[0] + HALF], [-1.0, CEILING], [CENTRE[1] - HALF, CENTRE[1] + HALF]])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bound = np.where(rays > 0, bounds[:, 1], bounds[:, 0])
+        dist = np.where(np.abs(rays) > 1e-12, (bound - origin) / rays, np.inf)
+    axis = dist.argmin(-1)
+    hit = origin + dist.min(-1)[..., None] * rays
+    floor = cv2.remap(_texture(1), (hit[..., 0] * TEXELS_PER_UNIT).astype(np.float32),
+                      (hit[..., 2] * TEXELS_PER_UNIT).astype(np.float32), cv2.INTER_LINEAR,
+                      borderMode=cv2.BORDER_WRAP)
+    is_floor = (axis == 1) & (rays[..., 1] < 0)
+    is_ceiling = (axis == 1) & (rays[..., 1] > 0)
+    out = np.where(is_floor[..., None], 0.2 + 0.6 * floor, np.float32(0.75))
+    return np.where(is_ceiling[..., None], np.float32(0.95), out).astype(np.float32)
+
+
+@pytest.fixture(scope="module")
+def square_pair():
+    room_a = np.array([[CENTRE[0] - HALF, CENTRE[1] - HALF], [CENTRE[0] + HALF, CENTRE[1] - HALF],
+                       [CENTRE[0] + HALF, CENTRE[1] + HALF], [CENTRE[0] - HALF, CENTRE[1] + HALF]])
+    layout_a, layout_b, pred = two_views(a_from_b=GT, height=1.0 + CEILING, room_a=room_a)
+    image_a, image_b = render_square_room(Pose.identity()), render_square_room(GT)
+    return layout_a, layout_b, pred, image_a, image_b
+
+
+def test_the_floor_decides_the_branch_of_a_symmetric_room(square_pair):
+    layout_a, layout_b, pred, image_a, image_b = square_pair
+    # The layouts cannot tell the right pose from its quarter turn about the room's centre.
+    quarter = Pose(90.0, tuple(CENTRE - eq.rotate_xz(CENTRE, math.radians(90.0))))
+    symmetric = quarter.compose(GT)
+    right_fit = layout_agreement(GT, layout_a, layout_b, pred)
+    assert layout_agreement(symmetric, layout_a, layout_b, pred) > right_fit - 0.05
+    frames = (manhattan_frame(image_a), manhattan_frame(image_b))
+    reg = verify(layout_a, layout_b, pred, frames, match_panoramas(image_a, image_b))
+    assert reg.ok, reg.reason
+    assert abs(wrap_degrees(reg.a_from_b.rotation_deg - GT.rotation_deg)) < 0.5
+    phi, phi_gt = (math.degrees(math.atan2(*t)) for t in (reg.a_from_b.t, GT.t))
+    assert abs(wrap_degrees(phi - phi_gt)) < 1.0
+    assert np.linalg.norm(reg.a_from_b.t) == pytest.approx(np.linalg.norm(GT.t), rel=0.1)
+    assert reg.confidence > 0.9 and len(reg.extra["hypotheses"]) >= 4
+
+
+def test_no_shared_evidence_is_a_failure_with_a_reason(square_pair):
+    layout_a, layout_b, pred, image_a, _ = square_pair
+    blank = np.full_like(image_a, 0.5)
+    frames = (manhattan_frame(image_a), manhattan_frame(blank))
+    reg = verify(layout_a, layout_b, pred, frames, match_panoramas(image_a, blank))
+    assert not reg.ok and "evidence" in reg.reason and reg.a_from_b is None

@@ -10,7 +10,8 @@ the verifier's threshold off (every pair gets its best pose and a confidence):
 - contentless pairs, which should be rejected: a black image against a white one, noise against a real
   panorama, a flat grey image against a real one.
 
-It prints, per confidence threshold, the share of each group that the threshold rejects or keeps, and the
+A pair whose best pose too few SIFT matches fit (``VerifierConfig.min_bearing_inliers``) fails whatever the
+threshold. It prints, per confidence threshold, the share of each group that the threshold rejects or keeps, and the
 default threshold's row. Images are decoded, and their wall directions and SIFT features computed, once.
 """
 
@@ -64,7 +65,8 @@ def main() -> None:
         a, b = view(*key_a), view(*key_b)
         estimate = estimator.estimate(a[0], b[0], a[1], b[1], (a[2], b[2]), (a[3], b[3]))
         reg = estimate.registration
-        conf = reg.confidence if reg.ok else reg.extra.get("verifier_confidence", 0.0)
+        # A pair the bearings do not support fails at every threshold; otherwise its confidence decides.
+        conf = reg.confidence if reg.ok else 0.0
         hyps = reg.extra.get("hypotheses", [])
         best = max(hyps, key=lambda h: h["score"]) if hyps else {}
         print(f"  margin {reg.extra.get('margin', 0):.2f} matches {reg.correspondences} "

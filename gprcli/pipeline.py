@@ -52,6 +52,14 @@ FEATURE_SIZE = (1024, 512)  # (W, H) at most: SIFT matches and the wall directio
 REFINE_MIN_WIDTH = 512
 
 
+def _refine_sift():
+    from gprcli.sift import SiftConfig
+
+    # The network's direction refinement (DirectionConfig) was tuned with OpenCV's contrast threshold and
+    # Lowe's 0.8; the verifier's whole-circle search takes the denser, looser default.
+    return SiftConfig(ratio=0.8, contrast_threshold=0.04)
+
+
 @dataclass(frozen=True)
 class PairEstimate:
     """Everything estimated for one pair: both layouts, the per-column prediction and the registration."""
@@ -135,7 +143,7 @@ def refine_with_images(
     if not reg.ok or not reg.extra["manhattan"]["snapped"]:
         return reg, matches
     if matches is None:
-        matches = match_panoramas(full_a, full_b)
+        matches = match_panoramas(full_a, full_b, _refine_sift())
     pose = reg.a_from_b
     prior = math.degrees(math.atan2(pose.t[0], pose.t[1]))
     phi, inliers = direction_given_rotation(pose.rotation_deg, prior, matches)
@@ -219,6 +227,13 @@ class Estimator:
 
         return refine_floor(prediction, full_a, full_b)
 
+    @property
+    def sift_config(self):
+        """The SIFT settings of this method's matches."""
+        from gprcli.sift import SiftConfig
+
+        return _refine_sift() if self.method == "gprnet" else SiftConfig()
+
     def wall_frame(self, full: np.ndarray) -> ManhattanFrame | None:
         """A view's wall direction for the refinement; None when it is off or the image is too small."""
         if not self.refine or full.shape[1] < REFINE_MIN_WIDTH:
@@ -248,7 +263,7 @@ class Estimator:
         if features is not None:
             from gprcli.sift import match_features
 
-            matches = match_features(*features)
+            matches = match_features(*features, self.sift_config)
         if self.method == "gprnet":
             if frames is not None and network.registration.ok:
                 registration, _ = refine_with_images(network, frames, full_a, full_b, self.ransac_config, matches)
@@ -319,7 +334,7 @@ def reconstruct(
     if v > 2 and (estimator.method != "gprnet" or all(f is not None for f in frames)):
         from gprcli.sift import extract_features
 
-        features = [extract_features(f) for f in full]
+        features = [extract_features(f, estimator.sift_config) for f in full]
     estimates: dict[tuple[int, int], PairEstimate] = {}
     for i in range(v):
         for j in range(i + 1, v):

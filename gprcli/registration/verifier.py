@@ -13,7 +13,8 @@ For each rotation (:mod:`gprcli.registration.hypotheses`):
 
 The hypothesis with the highest score wins. Its confidence is the logistic of the margin over the
 best hypothesis of another rotation (:func:`confidence_from_margin`): two rotations the evidence cannot
-tell apart, or a pair with no shared evidence, is reported as failed instead of guessed.
+tell apart, or a pair whose best pose fewer than ``min_bearing_inliers`` SIFT matches fit (no shared
+evidence: a blank image, two different rooms), is reported as failed instead of guessed.
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ class VerifierConfig:
     Attributes:
         bearing, hypotheses: settings of those parts.
         min_bearing_inliers: fewer SIFT inliers leave a hypothesis the network's translation direction.
+        require_bearings: fail a pair whose best pose fewer than ``min_bearing_inliers`` SIFT matches fit.
         length_candidates: translation lengths tried along the bearing direction
             (:func:`~gprcli.registration.outline.best_length_along`).
         network_translation: use the network's correspondences for the translation where the bearings
@@ -60,9 +62,10 @@ class VerifierConfig:
     bearing: BearingConfig = field(default_factory=BearingConfig)
     hypotheses: HypothesisConfig = field(default_factory=HypothesisConfig)
     min_bearing_inliers: int = 5
+    require_bearings: bool = True
     length_candidates: int = 40
     network_translation: bool = True
-    agreement_weight: float = 0.0
+    agreement_weight: float = 2.0
     network_weight: float = 0.0
     margin_scale: float = 2.0
     margin_offset: float = 2.0
@@ -194,6 +197,10 @@ def verify(
     extra = {"hypotheses": [e.to_dict() for e in evidence], "margin": margin,
              "rotation_from": winner.hypothesis.source, "translation_from": winner.translation_source,
              "verifier_confidence": confidence, "translation_scale_known": True}
+    if config.require_bearings and winner.bearing_inliers < config.min_bearing_inliers:
+        reason = (f"the images share too little evidence: {winner.bearing_inliers} of {tentative} SIFT matches fit "
+                  f"the best pose ({config.min_bearing_inliers} needed)")
+        return Registration.failed(reason, method, tentative, **extra)
     if confidence < config.min_confidence:
         reason = (f"the image evidence does not decide the rotation (best {winner.pose.rotation_deg:.1f} deg "
                   f"with {winner.bearing_inliers} of {tentative} SIFT matches, margin {margin:.1f}; "

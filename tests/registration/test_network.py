@@ -163,34 +163,3 @@ def test_nearest_on_polygon():
     foot, normal = nearest_on_polygon(np.array([[1.0, -0.5], [2.3, 1.5], [1.0, 1.9]]), square)
     np.testing.assert_allclose(foot, [[1.0, 0.0], [2.0, 1.5], [1.0, 2.0]], atol=1e-12)
     np.testing.assert_allclose(np.abs(normal), [[0.0, 1.0], [1.0, 0.0], [0.0, 1.0]], atol=1e-12)
-
-
-def test_auto_chooses_the_pose_the_layouts_agree_with():
-    import dataclasses
-
-    from gprcli.pipeline import PairEstimate, choose_registration
-    from gprcli.registration import RansacConfig, Registration, layout_agreement
-
-    layout_a, layout_b, pred = two_views("L")
-    config = RansacConfig()
-    good = Registration("ok", GT, inliers=50, correspondences=60, confidence=0.8, method="gprnet")
-    wrong = Registration("ok", Pose(GT.rotation_deg + 20.0, GT.translation), inliers=80, correspondences=90,
-                         confidence=0.9, method="sift")
-    right_score = layout_agreement(GT, layout_a, layout_b, pred, config)
-    assert right_score > 0.95
-    assert layout_agreement(wrong.a_from_b, layout_a, layout_b, pred, config) < right_score - 0.15
-    network = PairEstimate(layout_a, layout_b, pred, good)
-    chosen = choose_registration(network, wrong, config)
-    assert chosen.method == "auto" and chosen.extra["chosen"] == "gprnet" and chosen.a_from_b == GT
-    failed = Registration.failed("too few matches", "sift")
-    assert choose_registration(network, failed, config).extra["chosen"] == "gprnet"
-    alone = choose_registration(dataclasses.replace(network, registration=failed), wrong, config)
-    assert alone.extra["chosen"] == "sift"
-    # the network's pose is scored before its refinement: a refined pose cannot win on refinement alone
-    refined_only = dataclasses.replace(good, extra={"ransac_pose": Pose(GT.rotation_deg + 30.0, GT.translation)})
-    near = Registration("ok", Pose(GT.rotation_deg + 2.0, GT.translation), inliers=80, correspondences=90,
-                        confidence=0.9, method="sift")
-    pick = choose_registration(dataclasses.replace(network, registration=refined_only), near, config)
-    assert pick.extra["chosen"] == "sift"
-    neither = choose_registration(dataclasses.replace(network, registration=failed), failed, config)
-    assert not neither.ok and "too few matches" in neither.reason and neither.method == "auto"

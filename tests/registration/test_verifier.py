@@ -145,3 +145,16 @@ def test_no_shared_evidence_is_a_failure_with_a_reason(square_pair):
     frames = (manhattan_frame(image_a), manhattan_frame(blank))
     reg = verify(layout_a, layout_b, pred, frames, match_panoramas(image_a, blank))
     assert not reg.ok and "evidence" in reg.reason and reg.a_from_b is None
+
+
+def test_without_matches_the_layouts_choose_among_the_wall_multiples():
+    from tests.registration.test_network import GT as L_GT
+
+    layout_a, layout_b, pred = two_views("L")
+    frames = (ManhattanFrame(L_GT.rotation_deg % 90.0, 3.0), ManhattanFrame(0.0, 3.0))
+    loose = VerifierConfig(min_confidence=0.0, require_bearings=False)
+    reg = verify(layout_a, layout_b, pred, frames, None, config=loose)
+    assert reg.ok and reg.extra["translation_from"] == "gprnet"
+    assert abs(wrap_degrees(reg.a_from_b.rotation_deg - L_GT.rotation_deg)) < 1e-6
+    np.testing.assert_allclose(reg.a_from_b.t, L_GT.t, atol=0.01)
+    assert not verify(layout_a, layout_b, pred, frames, None).ok  # no image evidence: failed by default

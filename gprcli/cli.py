@@ -363,13 +363,6 @@ def _side_file(option: str | None, enabled: bool) -> str | bool | None:
     return option if option else True
 
 
-def _side_path(option: str | bool | None, mesh: Path, suffix: str) -> Path | None:
-    """Where write_all puts a side file: True -> beside the mesh with the same stem, a path -> there."""
-    if option is True:
-        return mesh.with_suffix(suffix)
-    return Path(option) if option else None
-
-
 @app.command("reconstruct")
 def reconstruct_command(
     images: list[Path] = typer.Argument(
@@ -396,7 +389,7 @@ def reconstruct_command(
     preview: Path | None = typer.Option(None, help="Draw boundaries and the fused plan into this PNG."),
 ) -> None:
     """Register every panorama to the first, fuse the layouts and write mesh, SVG, DXF and JSON."""
-    from gprcli.export import mesh_format, write_all
+    from gprcli.export import mesh_format, side_file_path, write_all
     from gprcli.pipeline import reconstruct_files
 
     try:
@@ -405,7 +398,7 @@ def reconstruct_command(
         mesh_format(output)
         sides = {".svg": _side_file(svg, not no_svg), ".dxf": _side_file(dxf, not no_dxf),
                  ".json": _side_file(json_path, not no_json)}
-        _check_outputs(output, preview, *(_side_path(o, output, suffix) for suffix, o in sides.items()))
+        _check_outputs(output, preview, *(side_file_path(o, output, suffix) for suffix, o in sides.items()))
         estimator = _estimator(method, weights, layout, refine, min_confidence)
         with progress_bar("registering pairs", len(images) * (len(images) - 1) // 2) as advance:
             result = reconstruct_files(images, estimator, camera_height, progress=advance)
@@ -479,12 +472,12 @@ def layout_command(
     refine: bool = typer.Option(True, help="Refine the floor boundary on the image's edges."),
 ) -> None:
     """The room seen from one panorama: mesh, SVG, DXF and JSON."""
-    from gprcli.export import mesh_format, write_all
+    from gprcli.export import mesh_format, side_file_path, write_all
     from gprcli.pipeline import layout_file
 
     try:
         mesh_format(output)
-        _check_outputs(output, *(_side_path(True, output, suffix) for suffix in (".svg", ".dxf", ".json")))
+        _check_outputs(output, *(side_file_path(True, output, suffix) for suffix in (".svg", ".dxf", ".json")))
         plan = layout_file(image, _estimator("gprnet", weights, layout, refine), camera_height)
         written = write_all(plan, output)
     except GprError as err:

@@ -38,7 +38,7 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def _target(option: PathOption, mesh_path: Path, suffix: str) -> Path | None:
+def side_file_path(option: PathOption, mesh_path: Path, suffix: str) -> Path | None:
     """True -> beside the mesh with the same stem; None/False -> off; a path -> that path."""
     if option is None or option is False:
         return None
@@ -86,7 +86,7 @@ def write_all(
         (json, ".json", lambda p, t: write_room_json(p, t, extra)),
         (png, ".png", render_plan_png),
     ):
-        target = _target(option, mesh_path, suffix)
+        target = side_file_path(option, mesh_path, suffix)
         if target is not None:
             written.append(writer(plan, target))
     return written

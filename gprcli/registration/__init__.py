@@ -8,7 +8,13 @@ Parts:
 """
 
 from gprcli.registration.network import match_points, register_prediction, sample_cyclic, sample_depth
-from gprcli.registration.outline import layout_agreement, nearest_on_polygon, outline_residuals, refine_pose
+from gprcli.registration.outline import (
+    layout_agreement,
+    nearest_on_polygon,
+    outline_distances,
+    outline_residuals,
+    refine_pose,
+)
 from gprcli.registration.result import Registration, confidence_score
 from gprcli.registration.rigid import (
     RansacConfig,
@@ -28,6 +34,7 @@ __all__ = [
     "normalised_residuals",
     "msac_cost",
     "outline_residuals",
+    "outline_distances",
     "layout_agreement",
     "nearest_on_polygon",
     "sample_cyclic",

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gprcli.geometry.upright import epipolar_errors, triangulate
+from gprcli.geometry.upright import rotate_y
 
 
 @dataclass(frozen=True)
@@ -52,11 +52,30 @@ class BearingFit:
     inlier_mask: np.ndarray
 
 
-def _inliers(theta: np.ndarray, phi: np.ndarray, fa: np.ndarray, fb: np.ndarray,
+def _inliers(theta: float, phi: np.ndarray, fa: np.ndarray, fb: np.ndarray,
              threshold: float) -> tuple[np.ndarray, np.ndarray]:
-    """Inlier masks (K, M) and truncated costs (K,) of K (theta, phi) hypotheses (radians)."""
-    err = epipolar_errors(theta, phi, fa, fb)
-    lam_a, lam_b, _ = triangulate(theta[:, None], phi[:, None], fa[None], fb[None])
+    """Inlier masks (K, M) and truncated costs (K,) of K directions ``phi`` for one rotation (radians).
+
+    The same errors as :func:`~gprcli.geometry.upright.epipolar_errors` and the same cheirality as
+    :func:`~gprcli.geometry.upright.triangulate`, in closed form for a horizontal unit translation
+    ``t = (sin phi, 0, cos phi)``: with ``g = R f_B``, the epipolar residual is ``t . (g x f_A)``, the
+    two epipolar great circles' normals have lengths ``|t x g|`` and ``|t x f_A|``.
+    """
+    g = rotate_y(fb, theta)  # (M, 3)
+    n = np.cross(g, fa)
+    s, c = np.sin(phi)[:, None], np.cos(phi)[:, None]  # (K, 1)
+    t_g = s * g[None, :, 0] + c * g[None, :, 2]  # t . g, (K, M)
+    t_a = s * fa[None, :, 0] + c * fa[None, :, 2]  # t . f_A
+    num = np.abs(s * n[None, :, 0] + c * n[None, :, 2])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        err = np.maximum(num / np.sqrt(np.maximum(1.0 - t_g**2, 0.0)), num / np.sqrt(np.maximum(1.0 - t_a**2, 0.0)))
+    err = np.where(np.isfinite(err), err, np.pi)
+    # Midpoint triangulation lam_a f_A = lam_b g + t (unit baseline), as in upright.triangulate.
+    b = (fa * g).sum(1)[None]
+    det = 1.0 - b * b
+    safe = np.where(det > 1e-12, det, 1.0)
+    lam_a = (t_a - b * t_g) / safe
+    lam_b = (b * t_a - t_g) / safe
     inlier = (err < threshold) & (lam_a > 0) & (lam_b > 0)
     cost = np.where(inlier, err**2, threshold**2).sum(1)
     return inlier, cost
@@ -89,11 +108,11 @@ def directions_given_rotations(
     fine = np.radians(np.arange(-config.step_deg, config.step_deg + 1e-9, config.refine_step_deg))
     fits = []
     for theta in rotations:
-        inlier, cost = _inliers(np.full(len(grid), theta), grid, fa, fb, threshold)
+        inlier, cost = _inliers(theta, grid, fa, fb, threshold)
         count = inlier.sum(1)
         best = int(np.lexsort((cost, -count))[0])
         local = grid[best] + fine
-        inlier, cost = _inliers(np.full(len(local), theta), local, fa, fb, threshold)
+        inlier, cost = _inliers(theta, local, fa, fb, threshold)
         count = inlier.sum(1)
         k = int(np.lexsort((cost, -count))[0])
         fits.append(BearingFit(math.degrees(theta), math.degrees(local[k]) % 360.0, int(count[k]), inlier[k]))
@@ -109,7 +128,7 @@ def inliers_at(
     if len(bearings_a) == 0:
         return 0
     threshold = config.threshold_px * 2.0 * math.pi / width
-    inlier, _ = _inliers(np.array([math.radians(rotation_deg)]), np.array([math.radians(phi_deg)]),
+    inlier, _ = _inliers(math.radians(rotation_deg), np.array([math.radians(phi_deg)]),
                          np.asarray(bearings_a, np.float64), np.asarray(bearings_b, np.float64), threshold)
     return int(inlier.sum())
 

@@ -10,7 +10,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import shapely
 
+from gprcli.geometry.equirect import rotate_xz
 from gprcli.geometry.pose import Pose
 from gprcli.layout import Layout
 from gprcli.registration.rigid import RansacConfig
@@ -66,12 +68,40 @@ def outline_residuals(
     return np.concatenate([r_b, r_a]) / scale, np.concatenate([j_b, j_a]) / scale[:, None]
 
 
+def outline_distances(
+    rotation_deg: float,
+    translations: np.ndarray,
+    layout_a: Layout,
+    layout_b: Layout,
+    prediction: Prediction,
+    config: RansacConfig = RansacConfig(),
+    min_covisibility: float = 0.5,
+) -> np.ndarray:
+    """The magnitudes of :func:`outline_residuals` for P translations with one rotation at once: (P, M).
+
+    The distance of each co-visible point to the other view's outline, over its distance from its own
+    camera, computed by GEOS (shapely) without the Jacobian; the scores of a pose (agreement, MSAC cost)
+    need no more. ``translations``: (P, 2) or (2,).
+    """
+    t = np.asarray(translations, dtype=np.float64).reshape(-1, 2)
+    points_b = layout_b.points[prediction.covisibility[1] >= min_covisibility]
+    points_a = layout_a.points[prediction.covisibility[0] >= min_covisibility]
+    scale = np.maximum(np.linalg.norm(np.concatenate([points_b, points_a]), axis=1), config.min_scale)
+    theta = math.radians(rotation_deg)
+    q = rotate_xz(points_b, theta)[None] + t[:, None]  # B's points in A's frame, (P, Mb, 2)
+    p = rotate_xz(points_a[None] - t[:, None], -theta)  # A's points in B's frame, (P, Ma, 2)
+    d_b = shapely.distance(shapely.points(q.reshape(-1, 2)), shapely.linearrings(layout_a.raw_polygon))
+    d_a = shapely.distance(shapely.points(p.reshape(-1, 2)), shapely.linearrings(layout_b.raw_polygon))
+    d = np.concatenate([d_b.reshape(len(t), -1), d_a.reshape(len(t), -1)], axis=1)
+    return d / scale[None]
+
+
 def layout_agreement(pose: Pose, layout_a: Layout, layout_b: Layout, prediction: Prediction,
                      config: RansacConfig = RansacConfig()) -> float:
     """Fraction of both views' co-visible boundary points that land within ``refine_threshold`` of the
     other view's outline under ``pose`` (0 when there are none): a score for a pose from any method."""
-    r, _ = outline_residuals(pose.rotation_deg, pose.t, layout_a, layout_b, prediction, config)
-    return float(np.mean(np.abs(r) < config.refine_threshold)) if len(r) else 0.0
+    d = outline_distances(pose.rotation_deg, pose.t, layout_a, layout_b, prediction, config)[0]
+    return float(np.mean(d < config.refine_threshold)) if len(d) else 0.0
 
 
 def refine_pose(
@@ -130,7 +160,7 @@ def best_length_along(
 
     Bearings give the direction of B's centre but not its distance; the layouts do. Each candidate length
     (camera heights; default 80 log-spaced from 0.1 to 12) is scored by the MSAC cost of
-    :func:`outline_residuals` (truncated at ``refine_threshold``); the best is refined by a parabola
+    :func:`outline_distances` (truncated at ``refine_threshold``), all at once; the best is refined by a parabola
     through its neighbours' costs in log length. Args: the rotation and the direction (longitude of B's
     centre in A's frame), degrees. Returns (length, its :func:`layout_agreement`).
     """
@@ -138,12 +168,8 @@ def best_length_along(
         lengths = np.geomspace(0.1, 12.0, 80)
     d = np.array([math.sin(math.radians(phi_deg)), math.cos(math.radians(phi_deg))])
     limit = config.refine_threshold
-
-    def cost(length: float) -> float:
-        r, _ = outline_residuals(rotation_deg, length * d, layout_a, layout_b, prediction, config)
-        return float(np.mean(np.minimum(r * r, limit * limit))) if len(r) else limit * limit
-
-    costs = np.array([cost(x) for x in lengths])
+    r = outline_distances(rotation_deg, lengths[:, None] * d[None], layout_a, layout_b, prediction, config)
+    costs = np.mean(np.minimum(r * r, limit * limit), axis=1) if r.shape[1] else np.zeros(len(lengths))
     best = int(np.argmin(costs))
     length = float(lengths[best])
     if 0 < best < len(lengths) - 1:

@@ -9,9 +9,10 @@ For each rotation (:mod:`gprcli.registration.hypotheses`):
    the layouts fit best (:func:`~gprcli.registration.outline.best_length_along`), and the network's
    translation.
 4. Each pose is scored (:func:`score`) by the SIFT matches that fit it and by the layout cue, its
-   :func:`~gprcli.registration.outline.layout_agreement`; the better one stands for the rotation.
+   :func:`~gprcli.registration.outline.layout_agreement`, weighted by how consistent the two layouts
+   prove to be (:func:`layout_weight`).
 
-The hypothesis with the highest score wins. Its confidence is the logistic of the margin over the
+The best-scored pose wins. Its confidence is the logistic of the margin over the
 best hypothesis of another rotation (:func:`confidence_from_margin`): two rotations the evidence cannot
 tell apart, or a pair whose best pose fewer than ``min_bearing_inliers`` SIFT matches fit (no shared
 evidence: a blank image, two different rooms), is reported as failed instead of guessed.
@@ -52,7 +53,11 @@ class VerifierConfig:
             (:func:`~gprcli.registration.outline.best_length_along`).
         network_translation: use the network's correspondences for the translation where the bearings
             cannot give it (off: such a hypothesis keeps a zero translation; ``--method sift``).
-        agreement_weight: what a layout agreement of 1 is worth in SIFT inliers (:func:`score`).
+        agreement_weight: what a layout agreement of 1 is worth in SIFT inliers (:func:`score`) where the
+            layouts do not prove consistent.
+        consistent_agreement_weight: added to it in full where the layouts do (:func:`layout_weight`).
+        consistency: (low, high) of the best layout agreement of the pair, between which the added weight
+            ramps from none to full.
         network_weight: what one of the network's inliers (with the rotation held) is worth.
         margin_scale: the margin (in score units) at which the confidence is 0.73 (logistic of 1).
         margin_offset: the margin at which it is 0.5.
@@ -66,6 +71,8 @@ class VerifierConfig:
     length_candidates: int = 40
     network_translation: bool = True
     agreement_weight: float = 2.0
+    consistent_agreement_weight: float = 50.0
+    consistency: tuple[float, float] = (0.85, 0.95)
     network_weight: float = 0.0
     margin_scale: float = 2.0
     margin_offset: float = 2.0
@@ -82,18 +89,35 @@ class Evidence:
     network_inliers: int
     agreement: float
     translation_source: str
-    score: float
 
-    def to_dict(self) -> dict:
+    def to_dict(self, score: float) -> dict:
         return {"rotation_deg": self.pose.rotation_deg, "source": self.hypothesis.source,
                 "translation": list(self.pose.translation), "translation_source": self.translation_source,
                 "bearing_inliers": self.bearing_inliers, "network_inliers": self.network_inliers,
-                "agreement": self.agreement, "score": self.score}
+                "agreement": self.agreement, "score": score}
 
 
-def score(bearing_inliers: int, agreement: float, network_inliers: int, config: VerifierConfig) -> float:
-    """A hypothesis' score, in units of SIFT inliers."""
-    return bearing_inliers + config.agreement_weight * agreement + config.network_weight * network_inliers
+def layout_weight(evidence: list[Evidence], config: VerifierConfig) -> float:
+    """The weight of the layout cue for one pair, in SIFT inliers per unit of agreement.
+
+    Layout agreement tells poses apart only where the layouts are right, and two layouts that are right
+    fit each other almost everywhere under the right pose, while wrong ones fit nowhere well. So the
+    pair's best agreement over all candidate poses measures the cue's reliability: the weight ramps from
+    ``agreement_weight`` to that plus ``consistent_agreement_weight`` as it goes from ``consistency[0]``
+    to ``consistency[1]``. On the real ZInD views, whose layouts are poor, the best agreement was 0.48 to
+    0.83 in 17 of 18 pairs; on synthetic validation pairs it was above 0.9 in most, and there the SIFT
+    matches on tiled textures often favour a wrong translation direction that the layouts rule out.
+    """
+    best = max((e.agreement for e in evidence), default=0.0)
+    low, high = config.consistency
+    ramp = float(np.clip((best - low) / max(high - low, 1e-9), 0.0, 1.0))
+    return config.agreement_weight + config.consistent_agreement_weight * ramp
+
+
+def score(evidence: Evidence, agreement_weight: float, config: VerifierConfig) -> float:
+    """A candidate pose's score, in units of SIFT inliers."""
+    return (evidence.bearing_inliers + agreement_weight * evidence.agreement
+            + config.network_weight * evidence.network_inliers)
 
 
 def confidence_from_margin(margin: float, config: VerifierConfig) -> float:
@@ -110,7 +134,7 @@ def gather_evidence(
     config: VerifierConfig = VerifierConfig(),
     ransac: RansacConfig = RansacConfig(),
 ) -> list[Evidence]:
-    """Steps 1 to 4 of the module docstring: every hypothesis with its best-scored translation."""
+    """Steps 1 to 3 of the module docstring: every candidate pose of every hypothesis, unscored."""
     points_a, points_b, weights = match_points(layout_a, layout_b, prediction)
     rotations = [h.rotation_deg for h in hypotheses]
     if matches is not None and len(matches):
@@ -136,7 +160,6 @@ def gather_evidence(
         if not candidates:
             pose = Pose(rotation, (0.0, 0.0))
             candidates.append(("none", pose, layout_agreement(pose, layout_a, layout_b, prediction, ransac)))
-        best = None
         for source, pose, agreement in candidates:
             if source == "bearings":
                 count = fit.inliers
@@ -145,21 +168,17 @@ def gather_evidence(
                                    matches.bearings_b, matches.width, config.bearing)
             else:
                 count = 0
-            evidence = Evidence(hypothesis, pose, count, n_net, agreement, source,
-                                score(count, agreement, n_net, config))
-            if best is None or evidence.score > best.score:
-                best = evidence
-        out.append(best)
+            out.append(Evidence(hypothesis, pose, count, n_net, agreement, source))
     return out
 
 
-def choose(evidence: list[Evidence], config: VerifierConfig = VerifierConfig()) -> tuple[int, float]:
-    """Index of the best-scored evidence and its margin over the best one of another rotation (more than
+def choose(evidence: list[Evidence], scores: list[float], config: VerifierConfig = VerifierConfig()
+           ) -> tuple[int, float]:
+    """Index of the best-scored candidate and its margin over the best one of another rotation (more than
     ``hypotheses.merge_deg`` away); the margin is the best score itself when there is no other."""
-    scores = [e.score for e in evidence]
     best = int(np.argmax(scores))
     rotation = evidence[best].pose.rotation_deg
-    others = [e.score for e in evidence
+    others = [s for e, s in zip(evidence, scores, strict=True)
               if abs(wrap_degrees(e.pose.rotation_deg - rotation)) >= config.hypotheses.merge_deg]
     return best, scores[best] - (max(others) if others else 0.0)
 
@@ -190,11 +209,14 @@ def verify(
     """
     hypotheses = rotation_hypotheses(*frames, proposals, config.hypotheses)
     evidence = gather_evidence(hypotheses, layout_a, layout_b, prediction, matches, config, ransac)
-    best, margin = choose(evidence, config)
+    weight = layout_weight(evidence, config)
+    scores = [score(e, weight, config) for e in evidence]
+    best, margin = choose(evidence, scores, config)
     winner = evidence[best]
     confidence = confidence_from_margin(margin, config)
     tentative = 0 if matches is None else len(matches)
-    extra = {"hypotheses": [e.to_dict() for e in evidence], "margin": margin,
+    extra = {"hypotheses": [e.to_dict(x) for e, x in zip(evidence, scores, strict=True)], "margin": margin,
+             "layout_weight": weight,
              "rotation_from": winner.hypothesis.source, "translation_from": winner.translation_source,
              "verifier_confidence": confidence, "translation_scale_known": True}
     if config.require_bearings and winner.bearing_inliers < config.min_bearing_inliers:
@@ -210,4 +232,5 @@ def verify(
     return Registration("ok", winner.pose, "", winner.bearing_inliers, tentative, confidence, method, extra)
 
 
-__all__ = ["VerifierConfig", "Evidence", "score", "confidence_from_margin", "gather_evidence", "choose", "verify"]
+__all__ = ["VerifierConfig", "Evidence", "layout_weight", "score", "confidence_from_margin", "gather_evidence",
+           "choose", "verify"]

@@ -116,6 +116,19 @@ def estimate_refined(
     return fallback
 
 
+def verifier_proposals(
+    network: Registration, sift: Registration, method: str = "auto"
+) -> tuple[dict[str, float], tuple[float, float] | None]:
+    """The rotations other methods propose to the verifier, and the network's vote (rotation, confidence):
+    SIFT's free upright RANSAC, and for ``auto`` the network's RANSAC pose (before its refinement)."""
+    proposals = {"sift": sift.a_from_b.rotation_deg} if sift.ok else {}
+    if method != "auto" or not network.ok:
+        return proposals, None
+    pose = network.extra.get("ransac_pose", network.a_from_b)
+    proposals["gprnet"] = pose.rotation_deg
+    return proposals, (pose.rotation_deg, network.confidence)
+
+
 def refine_with_images(
     network: PairEstimate,
     frames: tuple[ManhattanFrame, ManhattanFrame],
@@ -277,15 +290,13 @@ class Estimator:
         layout_a, layout_b = network.layout_a, network.layout_b
         sift = register_sift(full_a, full_b, depth_a=layout_a.depth, depth_b=layout_b.depth, u_grid=prediction.u,
                              seed=self.ransac_config.seed, matches=matches)
-        proposals = {"sift": sift.a_from_b.rotation_deg} if sift.ok else {}
+        proposals, vote = verifier_proposals(network.registration, sift, self.method)
         config = self.verifier_config
-        if self.method == "auto" and network.registration.ok:
-            ransac_pose = network.registration.extra.get("ransac_pose", network.registration.a_from_b)
-            proposals["gprnet"] = ransac_pose.rotation_deg
-        elif self.method == "sift":  # images only: the network gives the layouts, not the pose
-            config = dataclasses.replace(config, agreement_weight=0.0, network_weight=0.0, network_translation=False)
+        if self.method == "sift":  # images only: the network gives the layouts (the length), not the pose
+            config = dataclasses.replace(config, agreement_weight=0.0, consistent_agreement_weight=0.0,
+                                         network_translation=False)
         registration = verify(layout_a, layout_b, prediction, wall_frames, matches, proposals, config,
-                              self.ransac_config, self.method)
+                              self.ransac_config, self.method, vote)
         return PairEstimate(layout_a, layout_b, prediction, registration)
 
 

@@ -87,6 +87,8 @@ def directions_given_rotations(
     bearings_b: np.ndarray,
     width: int,
     config: BearingConfig = BearingConfig(),
+    prior_deg: float | None = None,
+    window_deg: float = 180.0,
 ) -> list[BearingFit]:
     """For each rotation, the direction of B's centre that the most matches fit (see the module docstring).
 
@@ -94,6 +96,8 @@ def directions_given_rotations(
         rotations_deg: (R,) rotation hypotheses of ``a_from_b``, degrees.
         bearings_a, bearings_b: (M, 3) unit bearings of tentative matches in A's and B's frames.
         width: panorama width (pixels) the matches were found at; it sets the pixel size.
+        prior_deg, window_deg: search only within ``window_deg`` of ``prior_deg`` (another cue's
+            direction); default the whole circle.
     Returns:
         R fits. Ties in the count go to the smaller truncated epipolar cost; the direction is then refined
         on a finer grid within one coarse step.
@@ -104,7 +108,10 @@ def directions_given_rotations(
     if len(fa) == 0:
         return [BearingFit(math.degrees(r), None, 0, np.zeros(0, bool)) for r in rotations]
     threshold = config.threshold_px * 2.0 * math.pi / width
-    grid = np.radians(np.arange(0.0, 360.0, config.step_deg))
+    if prior_deg is None or window_deg >= 180.0:
+        grid = np.radians(np.arange(0.0, 360.0, config.step_deg))
+    else:
+        grid = np.radians(prior_deg + np.arange(-window_deg, window_deg + 1e-9, config.step_deg))
     fine = np.radians(np.arange(-config.step_deg, config.step_deg + 1e-9, config.refine_step_deg))
     fits = []
     for theta in rotations:

@@ -19,18 +19,28 @@ from gprcli.registration.rigid import RansacConfig
 from gprcli.types import Prediction
 
 
-def nearest_on_polygon(points: np.ndarray, polygon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For (M, 2) points, the nearest point on a polygon's boundary and that edge's unit normal."""
-    start = polygon
+def _edge_tree(polygon: np.ndarray) -> tuple[shapely.STRtree, np.ndarray, np.ndarray]:
+    """An R-tree (GEOS) over a polygon's edges, with the edges' starts and vectors (K, 2)."""
+    polygon = np.asarray(polygon, dtype=np.float64)
     edge = np.roll(polygon, -1, axis=0) - polygon
+    return shapely.STRtree(shapely.linestrings(np.stack([polygon, polygon + edge], 1))), polygon, edge
+
+
+def nearest_on_polygon(points: np.ndarray, polygon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For (M, 2) points, the nearest point on a polygon's boundary and that edge's unit normal.
+
+    The nearest edge comes from an R-tree over the edges (ties, at a vertex: the first edge).
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    tree, start, edge = _edge_tree(polygon)
+    which, nearest = tree.query_nearest(shapely.points(points), all_matches=True)
+    index = np.full(len(points), len(start))
+    np.minimum.at(index, which, nearest)
     length2 = np.maximum((edge**2).sum(1), 1e-12)
-    rel = points[:, None, :] - start[None]  # (M, K, 2)
-    t = np.clip((rel * edge[None]).sum(-1) / length2[None], 0.0, 1.0)
-    foot = start[None] + t[..., None] * edge[None]
-    nearest = np.argmin(((points[:, None, :] - foot) ** 2).sum(-1), axis=1)
-    rows = np.arange(len(points))
+    t = np.clip(((points - start[index]) * edge[index]).sum(1) / length2[index], 0.0, 1.0)
+    foot = start[index] + t[:, None] * edge[index]
     normal = np.stack([-edge[:, 1], edge[:, 0]], -1) / np.sqrt(length2)[:, None]
-    return foot[rows, nearest], normal[nearest]
+    return foot, normal[index]
 
 
 def outline_residuals(

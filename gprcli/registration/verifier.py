@@ -5,12 +5,14 @@ For each rotation (:mod:`gprcli.registration.hypotheses`):
    matches fit, and how many do.
 2. The network's cue: its matched floor points give the translation with the rotation held
    (:func:`~gprcli.registration.network.translation_given_rotation`), refined on the outlines.
-3. Up to two full poses: the bearing direction (where enough matches fit it) with the length under which
-   the layouts fit best (:func:`~gprcli.registration.outline.best_length_along`), and the network's
-   translation.
+3. Up to three full poses: the bearing direction (where enough matches fit it) with the length under
+   which the layouts fit best (:func:`~gprcli.registration.outline.best_length_along`), the network's
+   translation, and the bearings' best direction within ``near_window_deg`` of the network's (with its
+   layout length).
 4. Each pose is scored (:func:`score`) by the SIFT matches that fit it and by the layout cue, its
    :func:`~gprcli.registration.outline.layout_agreement`, weighted by how consistent the two layouts
-   prove to be (:func:`layout_weight`).
+   prove to be (:func:`layout_weight`), and by the network's vote for its rotation, weighted by the
+   network's own confidence (:func:`network_vote`).
 
 The best-scored pose wins. Its confidence is the logistic of the margin over the
 best hypothesis of another rotation (:func:`confidence_from_margin`): two rotations the evidence cannot
@@ -48,9 +50,12 @@ class VerifierConfig:
     Attributes:
         bearing, hypotheses: settings of those parts.
         min_bearing_inliers: fewer SIFT inliers leave a hypothesis the network's translation direction.
-        require_bearings: fail a pair whose best pose fewer than ``min_bearing_inliers`` SIFT matches fit.
+        require_evidence: fail a pair whose best pose fewer than ``min_bearing_inliers`` SIFT matches fit,
+            unless its layouts prove consistent (best agreement at least ``consistency[0]``).
         length_candidates: translation lengths tried along the bearing direction
             (:func:`~gprcli.registration.outline.best_length_along`).
+        near_window_deg: the bearings' best direction is also searched this far either side of the
+            network's translation (a third candidate pose).
         network_translation: use the network's correspondences for the translation where the bearings
             cannot give it (off: such a hypothesis keeps a zero translation; ``--method sift``).
         agreement_weight: what a layout agreement of 1 is worth in SIFT inliers (:func:`score`) where the
@@ -58,7 +63,10 @@ class VerifierConfig:
         consistent_agreement_weight: added to it in full where the layouts do (:func:`layout_weight`).
         consistency: (low, high) of the best layout agreement of the pair, between which the added weight
             ramps from none to full.
-        network_weight: what one of the network's inliers (with the rotation held) is worth.
+        network_vote: what the network's own rotation is worth, in SIFT inliers, to the hypotheses within
+            45 deg of it, at full confidence (:func:`network_vote`).
+        network_confidence: (low, high) of the network registration's confidence between which its vote
+            ramps from none to full.
         margin_scale: the margin (in score units) at which the confidence is 0.73 (logistic of 1).
         margin_offset: the margin at which it is 0.5.
         min_confidence: below it the pair is reported as failed.
@@ -67,13 +75,15 @@ class VerifierConfig:
     bearing: BearingConfig = field(default_factory=BearingConfig)
     hypotheses: HypothesisConfig = field(default_factory=HypothesisConfig)
     min_bearing_inliers: int = 5
-    require_bearings: bool = True
+    require_evidence: bool = True
     length_candidates: int = 40
+    near_window_deg: float = 20.0
     network_translation: bool = True
     agreement_weight: float = 2.0
     consistent_agreement_weight: float = 50.0
-    consistency: tuple[float, float] = (0.85, 0.95)
-    network_weight: float = 0.0
+    consistency: tuple[float, float] = (0.8, 0.95)
+    network_vote: float = 40.0
+    network_confidence: tuple[float, float] = (0.25, 0.5)
     margin_scale: float = 2.0
     margin_offset: float = 2.0
     min_confidence: float = 0.5
@@ -114,10 +124,28 @@ def layout_weight(evidence: list[Evidence], config: VerifierConfig) -> float:
     return config.agreement_weight + config.consistent_agreement_weight * ramp
 
 
-def score(evidence: Evidence, agreement_weight: float, config: VerifierConfig) -> float:
-    """A candidate pose's score, in units of SIFT inliers."""
-    return (evidence.bearing_inliers + agreement_weight * evidence.agreement
-            + config.network_weight * evidence.network_inliers)
+def network_vote(rotation_deg: float, network: tuple[float, float] | None, config: VerifierConfig) -> float:
+    """The network's vote for a rotation: ``network_vote`` times a ramp of its registration's confidence,
+    for rotations within 45 deg of its own (the wall multiple it points to), else 0.
+
+    The network was trained on synthetic rooms. Where it is in its domain its RANSAC confidence is high
+    and its rotation right (synthetic validation pairs: median 0.62 where right), while on the real ZInD
+    views both are poor (median 0.16 where wrong, 0.24 where right, in 10 and 8 of 18 pairs); the ramp
+    lets it speak only in the first case. ``network``: (rotation in degrees, confidence), or None.
+    """
+    if network is None:
+        return 0.0
+    rotation, confidence = network
+    low, high = config.network_confidence
+    if abs(wrap_degrees(rotation_deg - rotation)) >= 45.0:
+        return 0.0
+    return config.network_vote * float(np.clip((confidence - low) / max(high - low, 1e-9), 0.0, 1.0))
+
+
+def score(evidence: Evidence, agreement_weight: float, vote: float = 0.0) -> float:
+    """A candidate pose's score, in units of SIFT inliers: the matches that fit it, its layout agreement
+    at ``agreement_weight`` (:func:`layout_weight`) and the network's ``vote`` (:func:`network_vote`)."""
+    return evidence.bearing_inliers + agreement_weight * evidence.agreement + vote
 
 
 def confidence_from_margin(margin: float, config: VerifierConfig) -> float:
@@ -142,27 +170,42 @@ def gather_evidence(
                                           config.bearing)
     else:
         fits = [BearingFit(r, None, 0, np.zeros(0, bool)) for r in rotations]
+    lengths = np.geomspace(0.1, 12.0, config.length_candidates)
+
+    def _along(rotation: float, phi: float) -> tuple[Pose, float]:  # a direction, the layouts' length
+        length, agreement = best_length_along(rotation, phi, layout_a, layout_b, prediction, ransac, lengths)
+        d = np.array([math.sin(math.radians(phi)), math.cos(math.radians(phi))])
+        return Pose(rotation, tuple(length * d)), agreement
+
     out = []
     for hypothesis, fit in zip(hypotheses, fits, strict=True):
         rotation = hypothesis.rotation_deg
         candidates = []  # (translation source, pose, its layout agreement)
         if fit.phi_deg is not None and fit.inliers >= config.min_bearing_inliers:
-            length, agreement = best_length_along(rotation, fit.phi_deg, layout_a, layout_b, prediction, ransac,
-                                                  np.geomspace(0.1, 12.0, config.length_candidates))
-            d = np.array([math.sin(math.radians(fit.phi_deg)), math.cos(math.radians(fit.phi_deg))])
-            candidates.append(("bearings", Pose(rotation, tuple(length * d)), agreement))
+            candidates.append(("bearings", *_along(rotation, fit.phi_deg)))
         t_net, n_net = (translation_given_rotation(rotation, points_a, points_b, weights, ransac)
                         if config.network_translation else (None, 0))
         if t_net is not None:
             pose = refine_pose(Pose(rotation, tuple(t_net)), layout_a, layout_b, prediction, ransac,
                                fix_rotation=True)[0]
             candidates.append(("gprnet", pose, layout_agreement(pose, layout_a, layout_b, prediction, ransac)))
+            if matches is not None and len(matches) and np.linalg.norm(pose.t) > 0:
+                # The bearings' direction near the network's: SIFT's precision where its whole-circle best
+                # is a repeated texture's false direction.
+                (near,) = directions_given_rotations([rotation], matches.bearings_a, matches.bearings_b,
+                                                     matches.width, config.bearing,
+                                                     math.degrees(math.atan2(*pose.t)), config.near_window_deg)
+                far = fit.phi_deg is None or abs(wrap_degrees(near.phi_deg - fit.phi_deg)) > 1.0
+                if near.inliers >= config.min_bearing_inliers and far:
+                    candidates.append(("bearings near gprnet", *_along(rotation, near.phi_deg)))
         if not candidates:
             pose = Pose(rotation, (0.0, 0.0))
             candidates.append(("none", pose, layout_agreement(pose, layout_a, layout_b, prediction, ransac)))
         for source, pose, agreement in candidates:
             if source == "bearings":
                 count = fit.inliers
+            elif source == "bearings near gprnet":
+                count = near.inliers
             elif matches is not None and np.linalg.norm(pose.t) > 0:
                 count = inliers_at(rotation, math.degrees(math.atan2(*pose.t)), matches.bearings_a,
                                    matches.bearings_b, matches.width, config.bearing)
@@ -193,6 +236,7 @@ def verify(
     config: VerifierConfig = VerifierConfig(),
     ransac: RansacConfig = RansacConfig(),
     method: str = "auto",
+    network: tuple[float, float] | None = None,
 ) -> Registration:
     """Register B to A from the hypotheses and the evidence (the module docstring).
 
@@ -201,6 +245,8 @@ def verify(
         frames: the views' wall directions (None where not measured).
         matches: the pair's SIFT matches (None: the bearing cue is silent).
         proposals: other methods' rotations (degrees) by name, see :func:`rotation_hypotheses`.
+        network: the network's own registration as (rotation in degrees, confidence), for
+            :func:`network_vote`; None: no vote.
     Returns:
         The winner as a :class:`Registration` (inliers: its SIFT inliers; correspondences: the tentative
         matches), or failed with the reason when its confidence is under ``min_confidence``.
@@ -210,7 +256,7 @@ def verify(
     hypotheses = rotation_hypotheses(*frames, proposals, config.hypotheses)
     evidence = gather_evidence(hypotheses, layout_a, layout_b, prediction, matches, config, ransac)
     weight = layout_weight(evidence, config)
-    scores = [score(e, weight, config) for e in evidence]
+    scores = [score(e, weight, network_vote(e.pose.rotation_deg, network, config)) for e in evidence]
     best, margin = choose(evidence, scores, config)
     winner = evidence[best]
     confidence = confidence_from_margin(margin, config)
@@ -219,9 +265,10 @@ def verify(
              "layout_weight": weight,
              "rotation_from": winner.hypothesis.source, "translation_from": winner.translation_source,
              "verifier_confidence": confidence, "translation_scale_known": True}
-    if config.require_bearings and winner.bearing_inliers < config.min_bearing_inliers:
+    consistent = max(e.agreement for e in evidence) >= config.consistency[0]
+    if config.require_evidence and winner.bearing_inliers < config.min_bearing_inliers and not consistent:
         reason = (f"the images share too little evidence: {winner.bearing_inliers} of {tentative} SIFT matches fit "
-                  f"the best pose ({config.min_bearing_inliers} needed)")
+                  f"the best pose ({config.min_bearing_inliers} needed) and the layouts do not fit each other")
         return Registration.failed(reason, method, tentative, **extra)
     if confidence < config.min_confidence:
         reason = (f"the image evidence does not decide the rotation (best {winner.pose.rotation_deg:.1f} deg "
@@ -232,5 +279,5 @@ def verify(
     return Registration("ok", winner.pose, "", winner.bearing_inliers, tentative, confidence, method, extra)
 
 
-__all__ = ["VerifierConfig", "Evidence", "layout_weight", "score", "confidence_from_margin", "gather_evidence",
+__all__ = ["VerifierConfig", "Evidence", "layout_weight", "network_vote", "score", "confidence_from_margin", "gather_evidence",
            "choose", "verify"]

@@ -13,10 +13,17 @@ from gprcli.geometry.pose import Pose, wrap_degrees
 from gprcli.geometry.upright import rotate_y
 from gprcli.manhattan import ManhattanFrame, manhattan_frame
 from gprcli.registration.bearings import directions_given_rotations
-from gprcli.registration.hypotheses import HypothesisConfig, rotation_hypotheses
+from gprcli.registration.hypotheses import Hypothesis, HypothesisConfig, rotation_hypotheses
 from gprcli.registration.network import match_points, translation_given_rotation
 from gprcli.registration.outline import best_length_along, layout_agreement
-from gprcli.registration.verifier import VerifierConfig, confidence_from_margin, verify
+from gprcli.registration.verifier import (
+    Evidence,
+    VerifierConfig,
+    confidence_from_margin,
+    layout_weight,
+    network_vote,
+    verify,
+)
 from gprcli.sift import match_panoramas
 from tests.registration.test_network import two_views
 from tests.test_sift import TEXELS_PER_UNIT, _texture
@@ -140,7 +147,10 @@ def test_the_floor_decides_the_branch_of_a_symmetric_room(square_pair):
 
 
 def test_no_shared_evidence_is_a_failure_with_a_reason(square_pair):
-    layout_a, layout_b, pred, image_a, _ = square_pair
+    """A blank image against the room: no SIFT match fits, and the layouts (of two different rooms, as a
+    network would see them) fit each other nowhere well."""
+    layout_a, _, _, image_a, _ = square_pair
+    _, layout_b, pred = two_views("T", a_from_b=GT)
     blank = np.full_like(image_a, 0.5)
     frames = (manhattan_frame(image_a), manhattan_frame(blank))
     reg = verify(layout_a, layout_b, pred, frames, match_panoramas(image_a, blank))
@@ -152,9 +162,28 @@ def test_without_matches_the_layouts_choose_among_the_wall_multiples():
 
     layout_a, layout_b, pred = two_views("L")
     frames = (ManhattanFrame(L_GT.rotation_deg % 90.0, 3.0), ManhattanFrame(0.0, 3.0))
-    loose = VerifierConfig(min_confidence=0.0, require_bearings=False)
-    reg = verify(layout_a, layout_b, pred, frames, None, config=loose)
-    assert reg.ok and reg.extra["translation_from"] == "gprnet"
+    reg = verify(layout_a, layout_b, pred, frames, None)  # layouts that fit each other are evidence
+    assert reg.ok and reg.extra["translation_from"] == "gprnet" and reg.extra["layout_weight"] > 50
     assert abs(wrap_degrees(reg.a_from_b.rotation_deg - L_GT.rotation_deg)) < 1e-6
     np.testing.assert_allclose(reg.a_from_b.t, L_GT.t, atol=0.01)
-    assert not verify(layout_a, layout_b, pred, frames, None).ok  # no image evidence: failed by default
+    strict = VerifierConfig(consistency=(1.01, 1.02))  # layouts never trusted: no evidence left
+    assert not verify(layout_a, layout_b, pred, frames, None, config=strict).ok
+
+
+def test_network_vote_ramps_with_the_networks_own_confidence():
+    config = VerifierConfig()  # full vote 40 from confidence 0.5, none at 0.25
+    assert network_vote(10.0, (12.0, 0.5), config) == pytest.approx(40.0)
+    assert network_vote(10.0, (12.0, 0.375), config) == pytest.approx(20.0)
+    assert network_vote(10.0, (12.0, 0.2), config) == 0.0
+    assert network_vote(100.0, (12.0, 0.9), config) == 0.0  # another wall multiple
+    assert network_vote(10.0, None, config) == 0.0
+
+
+def test_layout_weight_grows_with_how_well_the_layouts_fit():
+    def evidence(agreement):
+        return Evidence(Hypothesis(0.0, "walls+0"), Pose.identity(), 0, 0, agreement, "gprnet")
+
+    config = VerifierConfig()  # 2, plus 50 ramped over best agreements 0.8 to 0.95
+    assert layout_weight([evidence(0.3), evidence(0.75)], config) == pytest.approx(2.0)
+    assert layout_weight([evidence(0.875)], config) == pytest.approx(27.0)
+    assert layout_weight([evidence(0.5), evidence(0.99)], config) == pytest.approx(52.0)

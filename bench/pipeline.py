@@ -1,5 +1,8 @@
 """Benchmark: seconds per stage of one pair, warm, and a whole cold `gpr register` process.
 
+Stages marked (gprnet) run only for ``--method gprnet``, (auto) only for the default ``auto``; the two
+warm totals add the stages each method runs.
+
 ``python bench/pipeline.py [--weights W] [--repeat 5] [--threads 2] [A B]`` (default pair:
 examples/pair1). Each stage is timed over --repeat runs after one warm-up and the median is printed;
 the cold figure is the wall time of ``gpr register A B`` as a fresh process (interpreter start, imports,
@@ -49,8 +52,11 @@ def main() -> None:
         layouts_from_prediction,
         read_inputs,
         refine_with_images,
+        verifier_proposals,
     )
     from gprcli.registration import register_prediction
+    from gprcli.registration.verifier import verify
+    from gprcli.sift import match_panoramas, register_sift
 
     a, b = (Path(p) for p in args.images[:2])
     start = time.perf_counter()
@@ -58,6 +64,7 @@ def main() -> None:
     estimator.model  # noqa: B018
     load = time.perf_counter() - start
     rows = [("model load (in process)", load)]
+    only = {}  # stage -> the one method that runs it
     t, ((ia, ib), (fa, fb)) = timed(lambda: read_inputs([a, b], estimator), args.repeat)
     rows.append(("decode + resize both images", t))
     t, frames = timed(lambda: (estimator.wall_frame(fa), estimator.wall_frame(fb)), args.repeat)
@@ -72,15 +79,27 @@ def main() -> None:
     rows.append(("registration (RANSAC + refit)", t))
     if reg.ok:
         network = PairEstimate(la, lb, pred, reg)
-        t, (reg, _) = timed(lambda: refine_with_images(network, frames, fa, fb, estimator.ransac_config), args.repeat)
+        t, _ = timed(lambda: refine_with_images(network, frames, fa, fb, estimator.ransac_config), args.repeat)
         rows.append(("image refinement (snap + SIFT)", t))
+        only["image refinement (snap + SIFT)"] = "gprnet"
+    t, matches = timed(lambda: match_panoramas(fa, fb), args.repeat)
+    rows.append(("SIFT features + matches", t))
+    t, sift = timed(lambda: register_sift(fa, fb, depth_a=la.depth, depth_b=lb.depth, u_grid=pred.u,
+                                          matches=matches), args.repeat)
+    rows.append(("SIFT upright RANSAC (a proposal)", t))
+    network = PairEstimate(la, lb, pred, reg)
+    proposals, vote = verifier_proposals(reg, sift)
+    t, reg = timed(lambda: verify(la, lb, pred, frames, matches, proposals, network=vote), args.repeat)
+    rows.append(("verifier (hypotheses, cues)", t))
+    for name in ("SIFT features + matches", "SIFT upright RANSAC (a proposal)", "verifier (hypotheses, cues)"):
+        only[name] = "auto"
     pose = reg.a_from_b if reg.ok else Pose.identity()
     t, plan = timed(lambda: fuse([la, lb], [Pose.identity(), pose]), args.repeat)
     rows.append(("fusion", t))
     with tempfile.TemporaryDirectory() as tmp:
         t, _ = timed(lambda: write_all(plan, Path(tmp) / "room.obj"), args.repeat)
     rows.append(("exports (obj, svg, dxf, json)", t))
-    warm = sum(v for k, v in rows[1:])
+    warm = {m: sum(v for k, v in rows[1:] if only.get(k, m) == m) for m in ("gprnet", "auto")}
     cold = []
     cmd = [sys.executable, "-m", "gprcli.cli", "register", str(a), str(b)]
     if args.weights:
@@ -91,9 +110,11 @@ def main() -> None:
         cold.append(time.perf_counter() - start)
     print(f"python bench/pipeline.py {' '.join(sys.argv[1:])}   (torch threads {args.threads}, {reg.status})")
     for name, value in rows:
-        print(f"  {name:34s} {value * 1000:8.1f} ms")
-    print(f"  {'warm pair, end to end':34s} {warm * 1000:8.1f} ms")
-    print(f"  {'cold `gpr register` process':34s} {statistics.median(cold) * 1000:8.1f} ms")
+        tag = f" ({only[name]})" if name in only else ""
+        print(f"  {name + tag:43s} {value * 1000:8.1f} ms")
+    for method, value in warm.items():
+        print(f"  {'warm pair, end to end, ' + method:43s} {value * 1000:8.1f} ms")
+    print(f"  {'cold `gpr register` process (auto)':43s} {statistics.median(cold) * 1000:8.1f} ms")
 
 
 if __name__ == "__main__":

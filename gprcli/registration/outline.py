@@ -149,7 +149,7 @@ def refine_pose(
             step = np.linalg.lstsq(jac[inlier], -r[inlier], rcond=None)[0]
         theta += math.degrees(step[0])
         t = t + step[1:]
-        if abs(step[0]) < 1e-7 and np.abs(step[1:]).max() < 1e-7:
+        if abs(step[0]) < 1e-5 and np.abs(step[1:]).max() < 1e-5:
             break
     r, _ = outline_residuals(theta, t, layout_a, layout_b, prediction, config)
     if int((np.abs(r) < config.refine_threshold).sum()) < start_inliers:

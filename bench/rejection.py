@@ -6,13 +6,17 @@ the verifier's threshold off (every pair gets its best pose and a confidence):
 - every same-room pair of the data (a pose is right when both its rotation and its translation direction
   are within 10 degrees of the ground truth);
 - ``--different`` pairs of panoramas of different complete rooms of one tour (spread evenly over all such
-  pairs), which should be rejected;
+  pairs), which should be rejected unless their pose is right: two rooms of one home can share what they
+  see (a doorway, the room beyond an opening), and a pose that agrees with the floor plan's (the two panos'
+  ``floor_plan_transformation``, both errors under 10 degrees) is a right registration, counted apart;
 - contentless pairs, which should be rejected: a black image against a white one, noise against a real
   panorama, a flat grey image against a real one.
 
 A pair whose best pose too few SIFT matches fit (``VerifierConfig.min_bearing_inliers``) fails whatever the
 threshold. It prints, per confidence threshold, the share of each group that the threshold rejects or keeps, and the
-default threshold's row. Images are decoded, and their wall directions and SIFT features computed, once.
+default threshold's row: different-room pairs rejected (of those whose best pose is wrong), the right
+different-room poses kept, contentless pairs rejected, right same-room pairs kept, and wrong same-room
+poses kept. Images are decoded, and their wall directions and SIFT features computed, once.
 """
 
 from __future__ import annotations
@@ -37,7 +41,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    from gprcli.data.zind import find_pairs, load_root
+    from gprcli.data.zind import find_pairs, gt_pose, load_root
     from gprcli.metrics import rotation_error_deg, translation_error_deg
     from gprcli.pipeline import Estimator, read_inputs
     from gprcli.registration.verifier import VerifierConfig
@@ -61,6 +65,10 @@ def main() -> None:
             cache[key] = (image, full, estimator.wall_frame(full), extract_features(full))
         return cache[key]
 
+    def is_right(reg, truth):
+        return reg.ok and max(rotation_error_deg(reg.a_from_b, truth),
+                              translation_error_deg(reg.a_from_b, truth)) < 10.0
+
     def confidence(key_a, key_b, **kw):
         a, b = view(*key_a), view(*key_b)
         estimate = estimator.estimate(a[0], b[0], a[1], b[1], (a[2], b[2]), (a[3], b[3]))
@@ -76,18 +84,19 @@ def main() -> None:
     same = []
     for pair in find_pairs(panos):
         reg, conf = confidence((pair.a.key, pair.a.image_path), (pair.b.key, pair.b.image_path))
-        right = reg.ok and max(rotation_error_deg(reg.a_from_b, pair.a_from_b),
-                               translation_error_deg(reg.a_from_b, pair.a_from_b)) < 10.0
+        right = is_right(reg, pair.a_from_b)
         same.append((conf, right))
         print(f"same      {pair.key:40s} conf {conf:.3f} {'right' if right else 'WRONG'}", file=sys.stderr)
     others = [(a, b) for a, b in combinations(sorted(panos, key=lambda p: p.key), 2)
               if a.floor == b.floor and a.complete_room != b.complete_room]
     step = max(1, len(others) // max(args.different, 1))
-    different = []
+    different = []  # (confidence, whether the pose agrees with the floor plan's)
     for a, b in others[::step][: args.different]:
-        _, conf = confidence((a.key, a.image_path), (b.key, b.image_path))
-        different.append(conf)
-        print(f"different {a.key} / {b.pano}: conf {conf:.3f}", file=sys.stderr)
+        reg, conf = confidence((a.key, a.image_path), (b.key, b.image_path))
+        right = a.scale == b.scale and is_right(reg, gt_pose(a, b))
+        different.append((conf, right))
+        print(f"different {a.key} / {b.pano}: conf {conf:.3f}{' right by the floor plan' if right else ''}",
+              file=sys.stderr)
     rng = np.random.default_rng(0)
     real = next(p for p in panos)
     shape = (512, 1024, 3)
@@ -103,16 +112,25 @@ def main() -> None:
         print(f"contentless {name_a} / {name_b}: conf {conf:.3f}", file=sys.stderr)
 
     right = [c for c, ok in same if ok]
+    wrong_different = [c for c, ok in different if not ok]
+    right_different = [c for c, ok in different if ok]
     print(f"{len(same)} same-room pairs ({len(right)} registered right at the best hypothesis), "
-          f"{len(different)} different-room pairs, {len(contentless)} contentless pairs; method {args.method}")
-    print(f"{'threshold':>9} {'different rejected':>19} {'contentless rejected':>21} {'right kept':>11} "
-          f"{'wrong kept':>11}")
-    thresholds = sorted({0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, default.min_confidence})
+          f"{len(different)} different-room pairs ({len(right_different)} registered right by the floor plan), "
+          f"{len(contentless)} contentless pairs; method {args.method}")
+    print(f"{'threshold':>9} {'different rejected':>19} {'(all different)':>16} {'right different kept':>21} "
+          f"{'contentless rejected':>21} {'right kept':>11} {'wrong kept':>11}")
+    thresholds = sorted({0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.85, 0.9, default.min_confidence})
+
+    def share(values):
+        return float(np.mean(values)) if len(values) else float("nan")
+
     for t in thresholds:
         mark = "  <- default" if math.isclose(t, default.min_confidence) else ""
         wrong_kept = sum(c >= t and not ok for c, ok in same)
-        print(f"{t:9.2f} {np.mean([c < t for c in different]):19.3f} {np.mean([c < t for c in contentless]):21.3f} "
-              f"{np.mean([c >= t for c in right]) if right else float('nan'):11.3f} {wrong_kept:11d}{mark}")
+        print(f"{t:9.2f} {share([c < t for c in wrong_different]):19.3f} "
+              f"{share([c < t for c, _ in different]):16.3f} {share([c >= t for c in right_different]):21.3f} "
+              f"{share([c < t for c in contentless]):21.3f} {share([c >= t for c in right]):11.3f} "
+              f"{wrong_kept:11d}{mark}")
 
 
 if __name__ == "__main__":

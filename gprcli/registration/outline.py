@@ -1,14 +1,19 @@
 """The layout cue: how well each view's co-visible boundary points land on the other view's outline.
 
 Under a pose, every co-visible boundary point of B must land on A's outline and every one of A's on B's.
-:func:`outline_residuals` measures it, :func:`layout_agreement` turns it into a score for a pose from any
-method, and :func:`refine_pose` moves a pose to fit it (Gauss-Newton).
+:func:`outline_residuals` measures it (exactly, with the Jacobian), :func:`refine_pose` moves a pose to fit
+it (Gauss-Newton). Scoring many poses needs only the distances: :func:`outline_distances` reads them from
+each outline's :class:`DistanceField`, and :func:`layout_agreement` and :func:`best_length_along` turn them
+into a score for a pose from any method and a translation length along a direction.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from functools import lru_cache
 
+import cv2
 import numpy as np
 import shapely
 
@@ -19,11 +24,17 @@ from gprcli.registration.rigid import RansacConfig
 from gprcli.types import Prediction
 
 
-def _edge_tree(polygon: np.ndarray) -> tuple[shapely.STRtree, np.ndarray, np.ndarray]:
-    """An R-tree (GEOS) over a polygon's edges, with the edges' starts and vectors (K, 2)."""
-    polygon = np.asarray(polygon, dtype=np.float64)
+@lru_cache(maxsize=16)
+def _edge_tree_of(vertices: bytes) -> tuple[shapely.STRtree, np.ndarray, np.ndarray]:
+    polygon = np.frombuffer(vertices, dtype=np.float64).reshape(-1, 2)
     edge = np.roll(polygon, -1, axis=0) - polygon
     return shapely.STRtree(shapely.linestrings(np.stack([polygon, polygon + edge], 1))), polygon, edge
+
+
+def _edge_tree(polygon: np.ndarray) -> tuple[shapely.STRtree, np.ndarray, np.ndarray]:
+    """An R-tree (GEOS) over a polygon's edges, with the edges' starts and vectors (K, 2); kept for the
+    polygons in use."""
+    return _edge_tree_of(np.ascontiguousarray(polygon, dtype=np.float64).tobytes())
 
 
 def nearest_on_polygon(points: np.ndarray, polygon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -78,6 +89,60 @@ def outline_residuals(
     return np.concatenate([r_b, r_a]) / scale, np.concatenate([j_b, j_a]) / scale[:, None]
 
 
+@dataclass(frozen=True)
+class DistanceField:
+    """Distance to a polygon's boundary, sampled on a grid and read bilinearly.
+
+    The grid covers the polygon and ``margin`` around it at ``cell`` spacing (a cell is at most 1/1024 of
+    the covered extent); its values come from OpenCV's exact Euclidean distance transform of the
+    rasterised outline, so a reading is within about one cell of the exact distance. Beyond the grid the
+    distance to the grid's edge is added. Attributes: origin (2,) the (x, z) of cell (0, 0)'s centre, the
+    cell size, and the (rows = z, columns = x) values.
+    """
+
+    origin: np.ndarray
+    cell: float
+    values: np.ndarray
+
+    @classmethod
+    def of(cls, polygon: np.ndarray, margin: float = 3.0, cells: int = 1024) -> DistanceField:
+        polygon = np.asarray(polygon, dtype=np.float64).reshape(-1, 2)
+        low, high = polygon.min(0) - margin, polygon.max(0) + margin
+        cell = float((high - low).max()) / (cells - 1)
+        shape = np.ceil((high - low) / cell).astype(int) + 1
+        image = np.full((shape[1], shape[0]), 255, np.uint8)
+        bits = 4  # cv2.polylines' sub-pixel vertex precision
+        vertices = np.round((polygon - low) / cell * (1 << bits)).astype(np.int32)
+        cv2.polylines(image, [vertices.reshape(-1, 1, 2)], True, 0, 1, cv2.LINE_8, bits)
+        values = cv2.distanceTransform(image, cv2.DIST_L2, cv2.DIST_MASK_PRECISE).astype(np.float64) * cell
+        return cls(low, cell, values)
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        """Distances of (..., 2) points to the outline: (...)."""
+        points = np.asarray(points, dtype=np.float64)
+        rows, cols = self.values.shape
+        xy = (points - self.origin) / self.cell
+        inside = np.stack([np.clip(xy[..., 0], 0, cols - 1), np.clip(xy[..., 1], 0, rows - 1)], -1)
+        beyond = np.linalg.norm(xy - inside, axis=-1) * self.cell
+        i0 = np.minimum(inside.astype(int), [cols - 2, rows - 2])
+        fx, fz = (inside - i0)[..., 0], (inside - i0)[..., 1]
+        v = self.values
+        top = v[i0[..., 1], i0[..., 0]] * (1 - fx) + v[i0[..., 1], i0[..., 0] + 1] * fx
+        bottom = v[i0[..., 1] + 1, i0[..., 0]] * (1 - fx) + v[i0[..., 1] + 1, i0[..., 0] + 1] * fx
+        return top * (1 - fz) + bottom * fz + beyond
+
+
+@lru_cache(maxsize=16)
+def _field(vertices: bytes) -> DistanceField:
+    return DistanceField.of(np.frombuffer(vertices, dtype=np.float64).reshape(-1, 2))
+
+
+def distance_field(polygon: np.ndarray) -> DistanceField:
+    """The :class:`DistanceField` of a polygon, kept for the polygons in use (a pair's two outlines are
+    scored under dozens of poses)."""
+    return _field(np.ascontiguousarray(polygon, dtype=np.float64).tobytes())
+
+
 def outline_distances(
     rotation_deg: float,
     translations: np.ndarray,
@@ -89,8 +154,8 @@ def outline_distances(
 ) -> np.ndarray:
     """The magnitudes of :func:`outline_residuals` for P translations with one rotation at once: (P, M).
 
-    The distance of each co-visible point to the other view's outline, over its distance from its own
-    camera, computed by GEOS (shapely) without the Jacobian; the scores of a pose (agreement, MSAC cost)
+    The distance of each co-visible point to the other view's outline (its :class:`DistanceField`), over
+    its distance from its own camera, without the Jacobian; the scores of a pose (agreement, MSAC cost)
     need no more. ``translations``: (P, 2) or (2,).
     """
     t = np.asarray(translations, dtype=np.float64).reshape(-1, 2)
@@ -100,9 +165,7 @@ def outline_distances(
     theta = math.radians(rotation_deg)
     q = rotate_xz(points_b, theta)[None] + t[:, None]  # B's points in A's frame, (P, Mb, 2)
     p = rotate_xz(points_a[None] - t[:, None], -theta)  # A's points in B's frame, (P, Ma, 2)
-    d_b = shapely.distance(shapely.points(q.reshape(-1, 2)), shapely.linearrings(layout_a.raw_polygon))
-    d_a = shapely.distance(shapely.points(p.reshape(-1, 2)), shapely.linearrings(layout_b.raw_polygon))
-    d = np.concatenate([d_b.reshape(len(t), -1), d_a.reshape(len(t), -1)], axis=1)
+    d = np.concatenate([distance_field(layout_a.raw_polygon)(q), distance_field(layout_b.raw_polygon)(p)], axis=1)
     return d / scale[None]
 
 

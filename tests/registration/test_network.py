@@ -163,3 +163,15 @@ def test_nearest_on_polygon():
     foot, normal = nearest_on_polygon(np.array([[1.0, -0.5], [2.3, 1.5], [1.0, 1.9]]), square)
     np.testing.assert_allclose(foot, [[1.0, 0.0], [2.0, 1.5], [1.0, 2.0]], atol=1e-12)
     np.testing.assert_allclose(np.abs(normal), [[0.0, 1.0], [1.0, 0.0], [0.0, 1.0]], atol=1e-12)
+
+
+def test_distance_field_reads_the_distance_to_the_outline():
+    from gprcli.registration.outline import DistanceField, distance_field
+
+    square = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]])
+    field = DistanceField.of(square)
+    points = np.array([[1.0, 1.0], [1.0, -0.5], [2.3, 1.5], [0.2, 1.9], [-2.0, -2.0], [12.0, 1.0]])
+    exact = [1.0, 0.5, 0.3, 0.1, math.hypot(2.0, 2.0), 10.0]
+    np.testing.assert_allclose(field(points), exact, atol=1.5 * field.cell)
+    assert field(points.reshape(2, 3, 2)).shape == (2, 3)
+    assert distance_field(square.copy()) is distance_field(square)  # one field per polygon in use

@@ -16,6 +16,15 @@ the chosen row's neighbours gives the sub-pixel position, and a running median o
 columns (of 256) removes what is narrower than a wall: the path's excursions onto a skirting board's or a
 low box's edge, which are spikes and notches in the plan.
 
+The window is as wide as the network's error needs, no wider: where the path presses against the window's
+edge in more than ``saturated`` of the columns, the network's row is farther off than the window reaches,
+and the search runs once more with the window ``widen`` times as wide. On the synthetic rooms the network
+was trained on, a 16-pixel window rarely pins (a median of 2% of the columns; on 24% of the validation
+views over 5%), and wider windows everywhere lost IoU there (they reach skirting boards and furniture);
+on real ZInD views it pins in a median of 11% of the columns (83% of the views over 5%), and the wider
+window there gains what a wider window everywhere gains (``python bench/boundary.py``, figures in
+``docs/model_card.md``).
+
 Only the floor boundary is refined. The ceiling's edge can be found the same way, but layouts from both
 refined boundaries were worse than from the refined floor alone, on the synthetic validation views and
 more so on the real ZInD views (``python bench/boundary.py``, figures in ``docs/model_card.md``).
@@ -56,6 +65,8 @@ class BoundaryConfig:
             1, 3, 5, 7 and 9 gave per-view IoU 0.879 to 0.880 on the validation views (``--config
             '{"median": 5}'`` and so on); 7 is there for
             the plans, whose narrow spikes it removes (``docs/img/reconstruct_pair1.jpg``).
+        saturated: the share of columns whose offset reaches within 2 pixels of ``search`` above which the
+            search is repeated with a window ``widen`` times as wide (the module docstring); ``widen`` 1: never.
     """
 
     search: float = 16.0
@@ -64,6 +75,8 @@ class BoundaryConfig:
     jump: float = 4.0
     blur: float = 1.0
     median: int = 7
+    saturated: float = 0.05
+    widen: float = 2.0
 
 
 def edge_gradients(image: np.ndarray, config: BoundaryConfig = BoundaryConfig()) -> tuple[np.ndarray, np.ndarray]:
@@ -139,9 +152,23 @@ def refine_boundary(
     v: np.ndarray, gradients: tuple[np.ndarray, np.ndarray], config: BoundaryConfig = BoundaryConfig()
 ) -> np.ndarray:
     """A boundary (N,) at N equally spaced columns moved onto the image's edge (module docstring)."""
+    shift, pinned = _boundary_shift(v, gradients, config.search, config)
+    if pinned > config.saturated and config.widen > 1.0:
+        shift, _ = _boundary_shift(v, gradients, config.search * config.widen, config)
+    h = gradients[1].shape[0]
+    rows = (np.asarray(v, dtype=np.float64) + 1.0) / 2.0 * h - 0.5 + shift
+    refined = np.clip(2.0 * (rows + 0.5) / h - 1.0, -1.0, 1.0)
+    # A boundary stays on its side of the horizon (a floor below it, a ceiling above).
+    return np.where(np.asarray(v) > 0, np.maximum(refined, 1e-4), np.minimum(refined, -1e-4))
+
+
+def _boundary_shift(v: np.ndarray, gradients: tuple[np.ndarray, np.ndarray], search: float,
+                    config: BoundaryConfig) -> tuple[np.ndarray, float]:
+    """The chosen offsets (N,) in image pixels for a window of ``search`` reference pixels, and the share of
+    columns whose offset reaches within 2 reference pixels of the window's edge."""
     h = gradients[1].shape[0]
     scale = h / REFERENCE_HEIGHT
-    radius = max(int(round(config.search * scale)), 1)
+    radius = max(int(round(search * scale)), 1)
     offsets = np.arange(-radius, radius + 1)
     strength = edge_strength(v, gradients, offsets)
     strength = strength / (np.percentile(strength, 95) + 1e-6)
@@ -159,10 +186,7 @@ def refine_boundary(
     sub = np.where(peaked, 0.5 * (e_lo - e_hi) / np.where(peaked, curvature, -1.0), 0.0)
     sub = np.clip(sub, -0.5, 0.5)
     shift = _cyclic_median(offsets[k] + sub, config.median * len(v) / 256)
-    rows = (np.asarray(v, dtype=np.float64) + 1.0) / 2.0 * h - 0.5 + shift
-    refined = np.clip(2.0 * (rows + 0.5) / h - 1.0, -1.0, 1.0)
-    # A boundary stays on its side of the horizon (a floor below it, a ceiling above).
-    return np.where(np.asarray(v) > 0, np.maximum(refined, 1e-4), np.minimum(refined, -1e-4))
+    return shift, float(np.mean(np.abs(shift) >= radius - 2.0 * scale))
 
 
 def refine_floor(

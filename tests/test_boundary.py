@@ -84,6 +84,18 @@ def test_an_edge_beyond_the_search_window_is_not_reached():
     assert np.all(np.abs(rows_of(refined, 512) - rows_of(far, 512)) <= 16.5)
 
 
+@pytest.mark.parametrize("shift", [20.0, 28.0])
+def test_a_path_pressing_against_the_window_searches_a_wider_one(shift):
+    image = box_panorama(23.0)
+    truth = box_floor(23.0)
+    start = network_like(truth, 512, shift_px=shift)  # up to 20 or 28 px off, the window is 16
+    gradients = edge_gradients(image)
+    fixed = np.abs(rows_of(refine_boundary(start, gradients, BoundaryConfig(widen=1.0)), 512) - rows_of(truth, 512))
+    widened = np.abs(rows_of(refine_boundary(start, gradients), 512) - rows_of(truth, 512))
+    assert np.percentile(fixed, 95) > shift - 9.0  # the fixed window leaves the far columns off the edge
+    assert np.percentile(widened, 95) < 1.0
+
+
 def test_refine_floor_gives_a_layout_whose_depth_is_the_refined_floor():
     image = box_panorama(23.0)
     truth = box_floor(23.0)

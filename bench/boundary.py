@@ -2,8 +2,8 @@
 
 ``python bench/boundary.py --data ROOT [--limit 100] [--weights W] [--config JSON]`` (``--config``:
 :class:`~gprcli.boundary.BoundaryConfig` fields, e.g. ``'{"search": 24}'``) predicts each pair once and scores
-every view's boundaries and single-view layout (raw polygon, 2D IoU against the view's
-``layout_visible``) four ways:
+every view's boundaries and single-view layout (the default polygon, :class:`~gprcli.layout.LayoutConfig`;
+2D IoU against the view's ``layout_visible``) four ways:
 
 1. ``network``: the network's boundaries (``--no-refine``);
 2. ``floor refined (default)``: :func:`gprcli.boundary.refine_floor`, the layout's depth from the refined
@@ -45,7 +45,7 @@ def main() -> None:
     config = BoundaryConfig(**json.loads(args.config))
     pairs = find_pairs(load_root(Path(args.data)))[: args.limit]
     estimator = Estimator("gprnet", args.weights)
-    raw = LayoutConfig(manhattan=False)
+    layout_config = LayoutConfig()
     names = ("network", "floor refined (default)", "floor refined, network ceiling", "floor and ceiling refined")
     floor_err, ceiling_err, iou = ({name: [] for name in names} for _ in range(3))
     for k, pair in enumerate(pairs):
@@ -66,7 +66,7 @@ def main() -> None:
                 names[3]: (refined_ceiling, default.floor_v[view], refined_ceiling),
             }
             for name, (c, f, reported) in variants.items():
-                layout = layout_from_boundaries(c, f, prediction.u, raw)
+                layout = layout_from_boundaries(c, f, prediction.u, layout_config)
                 iou[name].append(iou2d(layout.polygon, pano.layout_visible))
                 floor_err[name].append(np.abs(f - truth.floor_v[view]) * 256)
                 ceiling_err[name].append(np.abs(reported - truth.ceiling_v[view]) * 256)

@@ -3,7 +3,7 @@
 ``python bench/refine.py --data ROOT [--limit 100] [--weights W]`` predicts each pair once, measures both
 views' wall directions and SIFT matches once, then scores the same predictions through:
 
-1. ``network``: RANSAC and the outline refinement alone (``--no-refine``), raw layouts;
+1. ``network``: RANSAC and the outline refinement alone (``--no-refine``), the default layouts (walls);
 2. ``+ rotation snap``: the rotation snapped to the wall directions, the translation refit;
 3. ``+ SIFT direction``: the translation's direction from SIFT with the rotation held;
 4. ``+ floor on edges``: as 3 on the prediction whose floor boundaries were moved onto the image's
@@ -47,20 +47,20 @@ def main() -> None:
 
     pairs = find_pairs(load_root(Path(args.data)))[: args.limit]
     estimator = Estimator("gprnet", args.weights)
-    raw, manhattan = LayoutConfig(manhattan=False), LayoutConfig(manhattan=True)
+    default, manhattan = LayoutConfig(), LayoutConfig(polygon="manhattan")
     names = ("network", "+ rotation snap", "+ SIFT direction", "+ floor on edges", "+ manhattan layout")
     rows = {name: [] for name in names}
     for k, pair in enumerate(pairs):
         images, full = read_inputs([pair.a.image_path, pair.b.image_path], estimator)
         prediction = estimator.predict(*images)
         frames = tuple(manhattan_frame(f) for f in full)
-        network = estimate_from_prediction(prediction, raw)
+        network = estimate_from_prediction(prediction, default)
         rows["network"].append(score_pair(pair, network, 0.0))
         reg = snap_registration(network.registration, *frames, network.layout_a, network.layout_b, prediction)
         rows["+ rotation snap"].append(score_pair(pair, dataclasses.replace(network, registration=reg), 0.0))
         reg, _ = refine_with_images(network, frames, *full)
         rows["+ SIFT direction"].append(score_pair(pair, dataclasses.replace(network, registration=reg), 0.0))
-        refined = estimate_refined(prediction, refine_floor(prediction, *full), raw)
+        refined = estimate_refined(prediction, refine_floor(prediction, *full), default)
         if refined.registration.ok:
             reg, _ = refine_with_images(refined, frames, *full)
             refined = dataclasses.replace(refined, registration=reg)

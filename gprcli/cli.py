@@ -10,6 +10,7 @@ import os
 import sys
 from pathlib import Path
 
+import rich.markup
 import typer
 from rich.console import Console
 from rich.logging import RichHandler
@@ -27,10 +28,13 @@ from shapely.geometry import Polygon
 from gprcli import __version__
 from gprcli.atomic import check_output_path, write_text
 from gprcli.errors import GprError, InputError
-from gprcli.layout import LayoutConfig
+from gprcli.export.walls import DEFAULT_WALL_THICKNESS_M
+from gprcli.layout import POLYGONS, LayoutConfig
 from gprcli.metrics import AGGREGATE_KEYS
 
-DEFAULT_LAYOUT = "raw"
+DEFAULT_LAYOUT = LayoutConfig().polygon  # the library's default: "walls"
+LAYOUT_HELP = ("Polygon per view: walls (straight walls meeting at corners, the default), manhattan (all walls "
+               "perpendicular) or raw (the per-column outline, for research).")
 REFINE_OPTION = typer.Option(
     True, help="Refine the network's output with the images: floor boundaries on image edges, rotation on wall "
     "directions, translation direction on SIFT matches."
@@ -42,6 +46,16 @@ MIN_CONFIDENCE_OPTION = typer.Option(
 METHOD_OPTION = typer.Option(
     "auto", help="auto (pose hypotheses from the wall directions, SIFT and the network, chosen by the image "
     "evidence), sift (the same on image evidence alone) or gprnet (the network, refined with the images)."
+)
+
+OUTPUT_OPTION_HELP = "Mesh file (.obj, .glb or .ply), or an IFC model (.ifc) in its place."
+IFC_OPTION = typer.Option(
+    None, "--ifc", help='Also write an IFC model (storey, space, one wall per plan wall) here; needs '
+    'IfcOpenShell: pip install "gprcli[ifc]".',
+)
+WALL_THICKNESS_OPTION = typer.Option(
+    DEFAULT_WALL_THICKNESS_M, "--wall-thickness", min=0.001,
+    help="Thickness of the IFC model's walls in metres, outside the room's outline.",
 )
 
 app = typer.Typer(
@@ -79,7 +93,8 @@ def main(
 
 def fail(error: GprError) -> None:
     """Print one clear line for a domain error and exit: 2 for bad input, 1 otherwise."""
-    console.print(f"[bold red]error:[/] {error}", highlight=False, soft_wrap=True)
+    # The message is text, not Rich markup: `pip install "gprcli[ifc]"` or a file named a[1].jpg stay whole.
+    console.print(f"[bold red]error:[/] {rich.markup.escape(str(error))}", highlight=False, soft_wrap=True)
     raise typer.Exit(2 if isinstance(error, InputError) else 1)
 
 
@@ -108,9 +123,9 @@ def _check_outputs(*paths: str | os.PathLike | None) -> None:
 
 
 def _layout_config(layout: str) -> LayoutConfig:
-    if layout not in ("raw", "manhattan"):
-        raise InputError(f"--layout must be raw or manhattan, got {layout!r}")
-    return LayoutConfig(manhattan=layout == "manhattan")
+    if layout not in POLYGONS:
+        raise InputError(f"--layout must be {', '.join(POLYGONS)}, got {layout!r}")
+    return LayoutConfig(polygon=layout)
 
 
 @app.command("eval")
@@ -123,7 +138,7 @@ def eval_command(
     limit: int | None = typer.Option(None, min=1, help="Evaluate at most this many pairs."),
     weights: Path | None = typer.Option(None, help="Checkpoint (default: the shipped weights)."),
     columns: int = typer.Option(256, min=8, help="Columns of the oracle's targets."),
-    layout: str = typer.Option(DEFAULT_LAYOUT, help="Per-view polygon: raw or manhattan."),
+    layout: str = typer.Option(DEFAULT_LAYOUT, help=LAYOUT_HELP),
     refine: bool = REFINE_OPTION,
     require_images: bool = typer.Option(
         True,
@@ -316,7 +331,7 @@ def register_command(
     method: str = METHOD_OPTION,
     weights: Path | None = typer.Option(None, help="Checkpoint (default: the shipped weights)."),
     camera_height: float = typer.Option(1.6, "--camera-height", min=0.01, help="Camera height in metres."),
-    layout: str = typer.Option(DEFAULT_LAYOUT, help="Per-view polygon: raw or manhattan."),
+    layout: str = typer.Option(DEFAULT_LAYOUT, help=LAYOUT_HELP),
     refine: bool = REFINE_OPTION,
     min_confidence: float | None = MIN_CONFIDENCE_OPTION,
 ) -> None:
@@ -368,7 +383,7 @@ def reconstruct_command(
     images: list[Path] = typer.Argument(
         ..., help="Two or more panoramas of one room; the first is the reference."
     ),
-    output: Path = typer.Option(..., "-o", "--output", help="Mesh file: .obj, .glb or .ply."),
+    output: Path = typer.Option(..., "-o", "--output", help=OUTPUT_OPTION_HELP),
     method: str = METHOD_OPTION,
     weights: Path | None = typer.Option(None, help="Checkpoint (default: the shipped weights)."),
     camera_height: float | None = typer.Option(
@@ -377,7 +392,7 @@ def reconstruct_command(
         min=0.01,
         help="Camera height in metres (default 1.6 m, stated in the files).",
     ),
-    layout: str = typer.Option(DEFAULT_LAYOUT, help="Per-view polygon: raw or manhattan."),
+    layout: str = typer.Option(DEFAULT_LAYOUT, help=LAYOUT_HELP),
     refine: bool = REFINE_OPTION,
     min_confidence: float | None = MIN_CONFIDENCE_OPTION,
     svg: str | None = typer.Option(None, help="SVG plan path (default: beside the mesh)."),
@@ -387,18 +402,21 @@ def reconstruct_command(
     no_dxf: bool = typer.Option(False, "--no-dxf", help="Do not write the DXF plan."),
     no_json: bool = typer.Option(False, "--no-json", help="Do not write the room JSON."),
     preview: Path | None = typer.Option(None, help="Draw boundaries and the fused plan into this PNG."),
+    ifc: Path | None = IFC_OPTION,
+    wall_thickness: float = WALL_THICKNESS_OPTION,
 ) -> None:
-    """Register every panorama to the first, fuse the layouts and write mesh, SVG, DXF and JSON."""
-    from gprcli.export import mesh_format, side_file_path, write_all
+    """Register every panorama to the first, fuse the layouts and write mesh, SVG, DXF and JSON (and IFC)."""
+    from gprcli.export import check_formats, side_file_path, write_all
     from gprcli.pipeline import reconstruct_files
 
     try:
         if len(images) < 2:
             raise InputError("reconstruct needs at least two panoramas (use `gpr layout` for one)")
-        mesh_format(output)
+        check_formats(output, ifc)
         sides = {".svg": _side_file(svg, not no_svg), ".dxf": _side_file(dxf, not no_dxf),
                  ".json": _side_file(json_path, not no_json)}
-        _check_outputs(output, preview, *(side_file_path(o, output, suffix) for suffix, o in sides.items()))
+        _check_outputs(output, preview, ifc,
+                       *(side_file_path(o, output, suffix) for suffix, o in sides.items()))
         estimator = _estimator(method, weights, layout, refine, min_confidence)
         with progress_bar("registering pairs", len(images) * (len(images) - 1) // 2) as advance:
             result = reconstruct_files(images, estimator, camera_height, progress=advance)
@@ -429,6 +447,8 @@ def reconstruct_command(
             dxf=sides[".dxf"],
             json=sides[".json"],
             extra=extra,
+            ifc=ifc,
+            wall_thickness=wall_thickness,
         )
         if preview is not None:
             from gprcli.visualize import reconstruction_figure, write_png
@@ -463,23 +483,33 @@ def _print_plan(plan, edges) -> None:
 @app.command("layout")
 def layout_command(
     image: Path = typer.Argument(..., help="One panorama."),
-    output: Path = typer.Option(..., "-o", "--output", help="Mesh file: .obj, .glb or .ply."),
+    output: Path = typer.Option(..., "-o", "--output", help=OUTPUT_OPTION_HELP),
     weights: Path | None = typer.Option(None, help="Checkpoint (default: the shipped weights)."),
     camera_height: float | None = typer.Option(
         None, "--camera-height", min=0.01, help="Camera height in metres."
     ),
-    layout: str = typer.Option(DEFAULT_LAYOUT, help="Polygon: raw or manhattan."),
+    layout: str = typer.Option(DEFAULT_LAYOUT, help=LAYOUT_HELP),
     refine: bool = typer.Option(True, help="Refine the floor boundary on the image's edges."),
+    preview: Path | None = typer.Option(None, help="Draw the room's outline on the panorama and its plan "
+                                        "into this PNG."),
+    ifc: Path | None = IFC_OPTION,
+    wall_thickness: float = WALL_THICKNESS_OPTION,
 ) -> None:
-    """The room seen from one panorama: mesh, SVG, DXF and JSON."""
-    from gprcli.export import mesh_format, side_file_path, write_all
+    """The room seen from one panorama: mesh, SVG, DXF and JSON (and IFC)."""
+    from gprcli.export import check_formats, side_file_path, write_all
     from gprcli.pipeline import layout_file
 
     try:
-        mesh_format(output)
-        _check_outputs(output, *(side_file_path(True, output, suffix) for suffix in (".svg", ".dxf", ".json")))
-        plan = layout_file(image, _estimator("gprnet", weights, layout, refine), camera_height)
-        written = write_all(plan, output)
+        check_formats(output, ifc)
+        _check_outputs(output, preview, ifc,
+                       *(side_file_path(True, output, suffix) for suffix in (".svg", ".dxf", ".json")))
+        estimator = _estimator("gprnet", weights, layout, refine)
+        plan = layout_file(image, estimator, camera_height)
+        written = write_all(plan, output, ifc=ifc, wall_thickness=wall_thickness)
+        if preview is not None:
+            from gprcli.visualize import layout_figure, write_png
+
+            written.append(write_png(preview, layout_figure(estimator.read(image), plan)))
     except GprError as err:
         fail(err)
     _print_plan(plan, [])

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from shapely.geometry import Polygon
 
-from gprcli.errors import GeometryError
+from gprcli.errors import GeometryError, InputError
 from gprcli.geometry.equirect import (
     boundary_v_to_depth,
     ceiling_height_from_boundaries,
@@ -16,6 +16,9 @@ from gprcli.geometry.equirect import (
     depth_to_points,
 )
 from gprcli.geometry.polygon import from_shapely, largest_polygon, to_shapely
+from gprcli.geometry.walls import WallConfig, WallFit, fit_walls
+
+POLYGONS = ("walls", "manhattan", "raw")
 
 
 @dataclass(frozen=True)
@@ -27,8 +30,9 @@ class Layout:
         ceiling_v, floor_v: (N,) boundaries.
         depth: (N,) horizon depth per column, fused from both boundaries.
         height: floor-to-ceiling height (camera heights).
-        polygon: (K, 2) the room outline (X, Z) used downstream (Manhattan-regularised or raw).
+        polygon: (K, 2) the room outline (X, Z) used downstream, as :attr:`LayoutConfig.polygon` says.
         raw_polygon: (K', 2) the simplified polygon through the per-column boundary points.
+        walls: the wall fit behind ``polygon`` when it is one ("walls" mode and the fit succeeded).
     """
 
     u: np.ndarray
@@ -38,6 +42,7 @@ class Layout:
     height: float
     polygon: np.ndarray
     raw_polygon: np.ndarray
+    walls: WallFit | None = None
 
     @property
     def points(self) -> np.ndarray:
@@ -50,18 +55,39 @@ class LayoutConfig:
     """How a view's boundaries become a polygon.
 
     Attributes:
-        manhattan: regularise to perpendicular walls along the dominant direction estimated from the data.
-        simplify: Douglas-Peucker tolerance for the wall fit, as a fraction of the room's size
-            (square root of the raw polygon's area).
-        merge: walls parallel and closer than this fraction of the room's size are one wall.
+        polygon: which outline :attr:`Layout.polygon` is (the one every export, fusion and metric uses):
+            ``"walls"`` (the default) straight walls meeting at corners, snapped to the wall direction
+            where the points support it and left at their own angle elsewhere
+            (:func:`gprcli.geometry.walls.fit_walls`; the raw outline where the fit fails);
+            ``"manhattan"`` every wall along the wall direction or its perpendicular
+            (:func:`manhattan_polygon`); ``"raw"`` the per-column outline (:func:`raw_polygon`), for research.
+        walls: the wall fit's settings ("walls").
+        boundary_noise_deg: the angular standard deviation of a boundary, which makes the standard
+            deviation of a point at horizon depth d along its ray ``noise (1 + d^2)`` ("walls"): 0.7 deg
+            is 2 pixels of a 512-row panorama.
+        simplify: Douglas-Peucker tolerance of the Manhattan fit, as a fraction of the room's size
+            (square root of the raw polygon's area) ("manhattan").
+        merge: Manhattan walls parallel and closer than this fraction of the room's size are one wall.
         max_depth: horizon depths beyond this (camera heights) are clamped: a boundary at the horizon
             means "very far", not infinity.
     """
 
-    manhattan: bool = True
+    polygon: str = "walls"
+    walls: WallConfig = WallConfig()
+    boundary_noise_deg: float = 0.7
     simplify: float = 0.03
     merge: float = 0.04
     max_depth: float = 30.0
+
+    def __post_init__(self):
+        if self.polygon not in POLYGONS:
+            raise InputError(f"unknown layout polygon {self.polygon!r}; choose one of {', '.join(POLYGONS)}")
+
+    @property
+    def uses_wall_direction(self) -> bool:
+        """Whether the polygon is regularised along the room's wall direction ("walls", "manhattan"), so a
+        direction measured from the image (:mod:`gprcli.manhattan`) is worth passing."""
+        return self.polygon != "raw"
 
 
 def horizon_depth_from_boundaries(
@@ -104,8 +130,8 @@ def layout_from_boundaries(
     Args:
         ceiling_v, floor_v: (N,) boundaries at columns u.
         u: (N,) column centres; default N equally spaced columns.
-        direction: the Manhattan polygon's wall direction (plan radians, mod 90 deg); default: estimated
-            from the boundaries.
+        direction: the room's wall direction for the "walls" and "manhattan" polygons (plan radians,
+            mod 90 deg); default: estimated from the boundaries.
     Returns:
         A :class:`Layout` in the view's camera frame, camera-height units.
     Raises:
@@ -115,10 +141,16 @@ def layout_from_boundaries(
     u = column_centres(len(ceiling_v)) if u is None else np.asarray(u, dtype=np.float64)
     depth, height = horizon_depth_from_boundaries(ceiling_v, floor_v, config.max_depth)
     raw = raw_polygon(depth, u)
-    polygon = manhattan_polygon(depth, u, config, direction) if config.manhattan else raw
+    polygon, walls = None, None
+    if config.polygon == "walls":
+        noise = math.radians(config.boundary_noise_deg) * (1.0 + depth**2)
+        walls = fit_walls(depth_to_points(depth, u), direction, noise, config.walls)
+        polygon = None if walls is None else walls.polygon
+    elif config.polygon == "manhattan":
+        polygon = manhattan_polygon(depth, u, config, direction)
     if polygon is None:
         polygon = raw
-    return Layout(u, ceiling_v, np.asarray(floor_v, dtype=np.float64), depth, height, polygon, raw)
+    return Layout(u, ceiling_v, np.asarray(floor_v, dtype=np.float64), depth, height, polygon, raw, walls)
 
 
 def raw_polygon(depth: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -457,7 +457,7 @@ def layout_file(
     """One view's room: the network sees the panorama as both views of a pair; view A's boundaries are used."""
     (image,), (full,) = read_inputs([path], estimator)
     prediction = estimator.refined(estimator.predict(image, image), full, full)
-    frame = estimator.wall_frame(full) if estimator.layout_config.manhattan else None
+    frame = estimator.wall_frame(full) if estimator.layout_config.uses_wall_direction else None
     layout = layout_from_boundaries(
         prediction.ceiling_v[0], prediction.floor_v[0], prediction.u, estimator.layout_config,
         None if frame is None else frame.plan_direction,

@@ -10,6 +10,10 @@ u = 0.5) is up.
 - :func:`pair_figure`: two panoramas, their boundaries, covisible spans, sample correspondences and a plan.
 - :func:`inspect_pair`: that figure for a ZInD pair's ground truth, written to a PNG.
 - :func:`reconstruction_figure`: every panorama of a reconstruction with its boundaries, and the fused plan.
+- :func:`layout_figure`: one panorama with its room's outline drawn back on it, and the room's plan.
+
+Plans label cameras with their view numbers (0 for view 0) and list number -> file name in a legend, so
+that labels stay inside the picture and apart at any number of views.
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ from gprcli.atomic import atomic_path
 from gprcli.data.zind import Pair
 from gprcli.errors import DataError, GeometryError, InputError
 from gprcli.export.room_json import nice_length
-from gprcli.export.svg import VIEW_COLOURS, to_sheet
+from gprcli.export.svg import VIEW_COLOURS, short_name, to_sheet
 from gprcli.fusion import FloorPlan, clean_polygon
 from gprcli.geometry.equirect import (
     boundary_v_to_depth,
@@ -40,7 +44,7 @@ from gprcli.geometry.equirect import (
     u_to_column,
     v_to_row,
 )
-from gprcli.geometry.polygon import to_shapely
+from gprcli.geometry.polygon import horizon_depth, to_shapely
 from gprcli.geometry.pose import Pose
 from gprcli.image import read_panorama
 from gprcli.layout import layout_from_boundaries
@@ -577,9 +581,10 @@ def reconstruction_figure(images: Sequence[np.ndarray], reconstruction, names: S
 
     Left, one panorama per row (resized to a common width): thin lines are the boundaries each pair
     estimate predicted for this view (``estimates[(i, j)].prediction``, view 0 for i, view 1 for j); the
-    thick line in the view's colour is the view's layout (their median) when there is one. Right: the
-    fused plan (:func:`gprcli.export.png.plan_image`, cameras labelled with ``names``), or, when some
-    view was not registered, the registered views' layouts and cameras with a note naming the others.
+    thick line in the view's colour is the view's layout (their median) when there is one; each row is
+    labelled with its view number and name. Right: the fused plan (:func:`gprcli.export.png.plan_image`:
+    cameras labelled with their numbers, a legend of ``names``), or, when some view was not registered,
+    the registered views' layouts and cameras (numbered as the rows) with a note naming the others.
 
     Args:
         images: V panoramas, uint8 or float in [0, 1].
@@ -610,7 +615,7 @@ def reconstruction_figure(images: Sequence[np.ndarray], reconstruction, names: S
             draw_boundaries(img, (lay.u, lay.ceiling_v, lay.floor_v), 0, colour,
                             thickness=2 * _thickness(width))
         status = "" if reconstruction.poses[k] is not None else "  (not registered)"
-        _text(img, f"{k}: {names[k]}{status}", (8, 24), (255, 255, 255), 0.6, colour)
+        _text(img, f"{k}: {short_name(names[k], 56)}{status}", (8, 24), (255, 255, 255), 0.6, colour)
         rows += [img, np.full((gap, width, 3), 255, np.uint8)]
     left = np.concatenate(rows[:-1], 0)
     side = max(left.shape[0], 512)
@@ -622,32 +627,81 @@ def reconstruction_figure(images: Sequence[np.ndarray], reconstruction, names: S
 
 def _reconstruction_plan(reconstruction, names: list[str], side: int) -> np.ndarray:
     """The plan panel (side, side, 3): the export preview of the fused plan, or a partial plan."""
-    from gprcli.export.png import plan_image
-
-    canvas = np.full((side, side, 3), 255, dtype=np.uint8)
     plan = reconstruction.plan
     if plan is not None:
-        plan = dataclasses.replace(plan, names=list(names))
         try:
-            img = plan_image(plan, size=side)
+            return _plan_canvas(dataclasses.replace(plan, names=list(names)), side, side)
         except (GeometryError, InputError):
-            img = None
-        if img is not None:
-            h, w = img.shape[:2]
-            y, x = (side - h) // 2, (side - w) // 2
-            canvas[y:y + h, x:x + w] = img
-            return canvas
+            pass
     views, cams = [], []
     for k, pose in enumerate(reconstruction.poses):
         if pose is None or k >= len(reconstruction.layouts):
             continue
         colour = VIEW_COLOURS[k % len(VIEW_COLOURS)]
         views.append((pose.apply(reconstruction.layouts[k].polygon), colour))
-        cams.append(PlanCamera(pose.t, pose.rotation_rad, colour, names[k]))
+        cams.append(PlanCamera(pose.t, pose.rotation_rad, colour, str(k)))
     missing = [names[k] for k in reconstruction.unregistered]
     title = "not registered: " + ", ".join(missing) if missing else "plan"
     return plan_panel(side, views=views, cameras=cams, title=title, forward_label="+Z (view 0 forward)",
                       unit_note="camera height 1.60 m: default, not measured", metres_per_unit=1.6)
+
+
+def _plan_canvas(plan: FloorPlan, width: int, height: int) -> np.ndarray:
+    """:func:`gprcli.export.png.plan_image` as large as fits, centred on a white (height, width, 3) canvas.
+
+    Raises:
+        GeometryError, InputError: the plan cannot be drawn.
+    """
+    from gprcli.export.png import plan_image
+
+    sheet_img = plan_image(plan, size=max(width, height))
+    scale = min(width / sheet_img.shape[1], height / sheet_img.shape[0], 1.0)
+    if scale < 1.0:
+        sheet_img = plan_image(plan, size=int(max(sheet_img.shape[:2]) * scale))
+    canvas = np.full((height, width, 3), 255, dtype=np.uint8)
+    h, w = sheet_img.shape[:2]
+    y, x = (height - h) // 2, (width - w) // 2
+    canvas[y:y + h, x:x + w] = sheet_img
+    return canvas
+
+
+def layout_figure(image: np.ndarray, plan: FloorPlan, width: int = 1024) -> np.ndarray:
+    """Preview of ``gpr layout``: the panorama with its room drawn back on it, over the room's plan.
+
+    Top: the panorama (resized to ``width`` x ``width / 2``) with the floor and ceiling lines of the plan's
+    outline as the camera sees them (view 0 at the origin of the plan: ray-cast per column, the floor at
+    one camera height below, the ceiling at ``plan.height - 1`` above), so the walls the exports hold can
+    be checked against the photo; labelled with the view's number and name. Bottom: the plan
+    (:func:`gprcli.export.png.plan_image`) at the same width.
+
+    Args:
+        image: the panorama, uint8 or float in [0, 1], (H, W, 3).
+        plan: that panorama's room (``gprcli.pipeline.layout_file``), in its own frame.
+        width: figure width in pixels.
+    Returns:
+        (H, width, 3) uint8 RGB.
+    Raises:
+        InputError: not an RGB image, or the plan has no views.
+        GeometryError: the plan cannot be drawn.
+    """
+    if not plan.poses:
+        raise InputError("the plan has no views to draw")
+    pano = to_uint8(image)
+    height = width // 2
+    if pano.shape[:2] != (height, width):
+        pano = cv2.resize(pano, (width, height), interpolation=cv2.INTER_AREA)
+    u = column_to_u(np.arange(width), width)
+    depth = horizon_depth(np.asarray(plan.polygon, dtype=np.float64), u)  # camera heights, inf: no wall
+    depth = np.where(np.isfinite(depth) & (depth > 0), depth, np.nan)
+    floor_v = depth_to_boundary_v(depth, 1.0, floor=True)
+    ceiling_v = depth_to_boundary_v(depth, max(plan.height - 1.0, 1e-6), floor=False)
+    colour = VIEW_COLOURS[0]
+    draw_boundaries(pano, (u, ceiling_v, floor_v), 0, colour, thickness=2 * _thickness(width), max_gap=0.01)
+    _text(pano, f"0: {short_name(plan.names[0], 72)}", (8, 24), (255, 255, 255), 0.6, colour)
+    plan_img = _plan_canvas(plan, width, width)
+    rows = np.flatnonzero((plan_img < 250).any(axis=(1, 2)))  # trim the canvas' white bands
+    plan_img = plan_img[max(rows[0] - 8, 0):rows[-1] + 9] if len(rows) else plan_img
+    return np.concatenate([pano, np.full((6, width, 3), 255, np.uint8), plan_img], axis=0)
 
 
 def write_png(path: str | os.PathLike, image: np.ndarray) -> Path:

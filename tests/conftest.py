@@ -40,3 +40,14 @@ def tiny_weights(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("weights") / "tiny.safetensors"
     save_checkpoint(path, GPRNet(ModelConfig(**TINY_MODEL)).eval())
     return path
+
+
+@pytest.fixture()
+def without_ifcopenshell(monkeypatch):
+    """IfcOpenShell made unimportable, as on a machine without the ``ifc`` extra."""
+    import sys
+
+    from gprcli.export.ifc import _API_MODULES
+
+    for name in ("ifcopenshell", "ifcopenshell.api", *(f"ifcopenshell.api.{m}" for m in _API_MODULES)):
+        monkeypatch.setitem(sys.modules, name, None)

@@ -218,7 +218,9 @@ def test_unknown_method_and_mesh_suffix(pair, tiny_weights, tmp_path):
 def test_eval_oracle_on_the_zind_sample(zind_sample, tmp_path):
     report = tmp_path / "report.json"
     csv = tmp_path / "pairs.csv"
-    result = invoke("eval", "--zind", zind_sample, "--method", "oracle", "--report", report, "--csv", csv)
+    # The raw outline: ground truth through the chain must come back nearly exact.
+    result = invoke("eval", "--zind", zind_sample, "--method", "oracle", "--layout", "raw", "--report", report,
+                    "--csv", csv)
     assert result.exit_code == 0, result.output
     summary = json.loads(report.read_text())
     expected = len(find_pairs(load_root(zind_sample)))  # every pair whose two images are on disk
@@ -227,6 +229,10 @@ def test_eval_oracle_on_the_zind_sample(zind_sample, tmp_path):
     assert summary["R_mAA@5"] >= 0.99 and summary["T_mAA@5"] >= 0.99
     assert summary["iou2d_visible"] >= 0.97
     assert len(csv.read_text().strip().splitlines()) == expected + 1
+    # The default wall fit gives up some of the annotation's small detail, not the room.
+    result = invoke("eval", "--zind", zind_sample, "--method", "oracle", "--report", report)
+    assert result.exit_code == 0, result.output
+    assert json.loads(report.read_text())["iou2d_visible"] >= 0.92
 
 
 def test_eval_oracle_registers_every_annotated_pair_of_the_sample(zind_sample, tmp_path):
@@ -307,3 +313,72 @@ def test_layout_refines_the_floor_on_the_image_unless_told_not_to(tmp_path):
         rooms[flag] = read_room_json(mesh.with_suffix(".json")).polygon
     refined, network = rooms["--refine"], rooms["--no-refine"]
     assert refined.shape != network.shape or not np.allclose(refined, network)
+
+
+def _wall_counts(stem: Path) -> tuple[int, int, int]:
+    """(SVG length labels, DXF DIMENSIONs, room JSON polygon vertices) of the plan files at ``stem``."""
+    import xml.etree.ElementTree as ET
+
+    import ezdxf
+
+    svg = ET.parse(stem.with_suffix(".svg")).getroot()
+    labels = [t for t in svg.iter("{http://www.w3.org/2000/svg}text") if t.get("class") == "wall-length"]
+    dims = ezdxf.readfile(stem.with_suffix(".dxf")).modelspace().query('DIMENSION[layer=="DIMENSIONS"]')
+    return len(labels), len(dims), len(json.loads(stem.with_suffix(".json").read_text())["polygon"])
+
+
+def test_reconstruct_dimensions_every_wall_and_writes_ifc(pair, tiny_weights, oracle_predict, tmp_path):
+    ifcopenshell = pytest.importorskip("ifcopenshell")
+    mesh, model = tmp_path / "out" / "room.obj", tmp_path / "out" / "room.ifc"
+    result = invoke("reconstruct", pair.a.image_path, pair.b.image_path, "-o", mesh, "--weights", tiny_weights,
+                    "--ifc", model, "--wall-thickness", 0.2)
+    assert result.exit_code == 0, result.output
+    assert f"wrote {model}" in result.output
+    labels, dims, corners = _wall_counts(mesh)
+    assert labels == dims == corners >= 4
+    ifc = ifcopenshell.open(str(model))
+    assert len(ifc.by_type("IfcWall")) == corners and len(ifc.by_type("IfcSpace")) == 1
+
+
+def test_layout_writes_an_ifc_model_as_output_and_a_preview(pair, tiny_weights, oracle_predict, tmp_path):
+    ifcopenshell = pytest.importorskip("ifcopenshell")
+    model, preview = tmp_path / "room.ifc", tmp_path / "preview.png"
+    result = invoke("layout", pair.a.image_path, "-o", model, "--weights", tiny_weights, "--preview", preview)
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        ["room.ifc", "room.svg", "room.dxf", "room.json", "preview.png"])
+    labels, dims, corners = _wall_counts(model)
+    assert labels == dims == corners == len(ifcopenshell.open(str(model)).by_type("IfcWall"))
+    image = cv2.imread(str(preview))
+    assert image is not None and image.shape[1] == 1024 and image.shape[0] > 512  # panorama over plan
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        lambda p, d: ["layout", p.a.image_path, "-o", d / "room.obj", "--ifc", d / "room.ifc"],
+        lambda p, d: ["layout", p.a.image_path, "-o", d / "room.ifc"],
+        lambda p, d: ["reconstruct", p.a.image_path, p.b.image_path, "-o", d / "room.ifc"],
+    ],
+    ids=["layout-ifc", "layout-o-ifc", "reconstruct-o-ifc"],
+)
+def test_ifc_without_ifcopenshell_is_one_line_before_any_work(args, pair, tiny_weights, no_long_work,
+                                                             without_ifcopenshell, tmp_path):
+    result = invoke(*args(pair, tmp_path), "--weights", tiny_weights)
+    assert result.exit_code == 2
+    assert result.output.strip().splitlines() == ['error: IFC export needs IfcOpenShell: pip install "gprcli[ifc]"']
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_ifc_path_that_is_a_directory_exits_2_before_any_work(pair, tiny_weights, no_long_work, tmp_path):
+    pytest.importorskip("ifcopenshell")
+    (tmp_path / "room.ifc").mkdir()
+    result = invoke("layout", pair.a.image_path, "-o", tmp_path / "room.obj", "--ifc", tmp_path / "room.ifc",
+                    "--weights", tiny_weights)
+    assert result.exit_code == 2
+    assert result.output.strip().splitlines() == [f"error: {tmp_path / 'room.ifc'}: is a directory, not a file"]
+
+
+def test_a_bad_output_suffix_names_the_ifc_choice(pair, tiny_weights, tmp_path):
+    result = invoke("layout", pair.a.image_path, "-o", tmp_path / "room.stl", "--weights", tiny_weights)
+    assert result.exit_code == 2 and ".obj" in result.output and ".ifc" in result.output

@@ -109,7 +109,7 @@ def test_a_manhattan_layout_along_the_measured_direction_is_the_room():
     polygon = room("L", degrees=23.0)  # walls at longitude 23 deg and 113 deg
     u, ceiling_v, floor_v = boundaries(polygon, 1.7)
     direction = ManhattanFrame(23.0, 3.0).plan_direction
-    layout = layout_from_boundaries(ceiling_v, floor_v, u, LayoutConfig(manhattan=True), direction)
+    layout = layout_from_boundaries(ceiling_v, floor_v, u, LayoutConfig(polygon="manhattan"), direction)
     assert iou(layout.polygon, polygon) > 0.99
     edges = np.diff(np.vstack([layout.polygon, layout.polygon[:1]]), axis=0)
     angles = np.degrees(np.arctan2(edges[:, 1], edges[:, 0]) - direction)

@@ -232,3 +232,24 @@ def test_inspect_pair_writes_png(tmp_path):
     assert back is not None and back.shape[1] > 1024 and back.shape[0] > 1024
     assert back.std() > 20
     assert math.isfinite(float(back.mean()))
+
+
+def test_layout_figure_draws_the_plans_walls_back_on_the_panorama():
+    from gprcli.export.svg import VIEW_COLOURS
+    from gprcli.fusion import FloorPlan
+    from gprcli.visualize import layout_figure
+
+    square = np.array([(-2.0, -2.0), (2.0, -2.0), (2.0, 2.0), (-2.0, 2.0)])
+    plan = FloorPlan(square, 1.8, [Pose.identity()], [square], ["a_very_long_panorama_file_name.jpg"])
+    fig = layout_figure(np.full((256, 512, 3), 128, np.uint8), plan, width=1024)
+    assert fig.dtype == np.uint8 and fig.shape[1] == 1024 and fig.shape[0] > 512 + 300  # panorama over plan
+    blue = _painted(fig[:512], VIEW_COLOURS[0])
+    # Looking along +Z (u = 0.5, column 512) the wall is 2 camera heights away: the floor line is at the
+    # row of depth 2 below the horizon, the ceiling line at height 0.8 above it.
+    floor_row = eq.v_to_row(eq.depth_to_boundary_v(2.0, 1.0, floor=True), 512)
+    ceiling_row = eq.v_to_row(eq.depth_to_boundary_v(2.0, 0.8, floor=False), 512)
+    rows = np.flatnonzero(blue[:, 510:515].any(axis=1))
+    assert np.abs(rows - floor_row).min() <= 2 and np.abs(rows - ceiling_row).min() <= 2
+    assert not blue[int(floor_row) + 10:int(floor_row) + 60, 512].any()  # nothing else below the line
+    with pytest.raises(InputError):
+        layout_figure(np.zeros((8, 8)), plan)

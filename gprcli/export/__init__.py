@@ -1,8 +1,10 @@
-"""Exports of a fused :class:`~gprcli.fusion.FloorPlan`: mesh, SVG, DXF, room JSON and a PNG preview.
+"""Exports of a fused :class:`~gprcli.fusion.FloorPlan`: mesh, SVG, DXF, IFC, room JSON and a PNG preview.
 
 Each writer is a pure function of one plan and a path, and writes atomically (a failed run leaves no partial
-file and never replaces a good file). Frames: plans are unmirrored (SVG/PNG draw (X, -Z), DXF (X, Z)); the
-mesh is right-handed Y up, (X, Y, -Z). Units: metres, converted with ``plan.camera_height_m``.
+file and never replaces a good file). Frames: plans are unmirrored (SVG/PNG draw (X, -Z), DXF and IFC
+(X, Z), IFC with z up); the mesh is right-handed Y up, (X, Y, -Z). Units: metres, converted with
+``plan.camera_height_m``. The walls every dimensioned export shares are :mod:`gprcli.export.walls`. The IFC
+writer needs IfcOpenShell, an optional extra (``pip install "gprcli[ifc]"``).
 """
 
 from __future__ import annotations
@@ -12,15 +14,20 @@ import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from gprcli.errors import InputError
+
 if TYPE_CHECKING:
     from gprcli.fusion import FloorPlan
 
 PathOption = str | os.PathLike | bool | None
+IFC_SUFFIX = ".ifc"
 
 # The writers load on first use: trimesh and ezdxf take most of a second to import, which `gpr register`
 # (it writes only the pose JSON, gprcli.export.pose_json) should not pay.
 _WRITERS = {
     "write_dxf": "dxf",
+    "write_ifc": "ifc",
+    "require_ifcopenshell": "ifc",
     "mesh_format": "mesh",
     "write_mesh": "mesh",
     "plan_image": "png",
@@ -47,6 +54,38 @@ def side_file_path(option: PathOption, mesh_path: Path, suffix: str) -> Path | N
     return Path(option)
 
 
+def output_format(path: str | os.PathLike) -> str:
+    """What ``-o`` writes for ``path``'s suffix (case-insensitive): ``"mesh"`` or ``"ifc"``.
+
+    Raises:
+        InputError: the suffix is none of .obj, .glb, .ply (a mesh) and .ifc (an IFC model).
+    """
+    from gprcli.export.mesh import MESH_FORMATS
+
+    suffix = Path(path).suffix.lower()
+    if suffix == IFC_SUFFIX:
+        return "ifc"
+    if suffix not in MESH_FORMATS:
+        raise InputError(
+            f"cannot write {suffix or 'a file without suffix'!r} ({path}); use a mesh ("
+            + ", ".join(MESH_FORMATS) + f") or an IFC model ({IFC_SUFFIX})"
+        )
+    return "mesh"
+
+
+def check_formats(path: str | os.PathLike, ifc: PathOption = None) -> None:
+    """Fail early, before any long work, if :func:`write_all` could not write these formats.
+
+    Raises:
+        InputError: a bad ``path`` suffix (:func:`output_format`), or an IFC model is asked for (``path``
+            ends in .ifc or ``ifc`` is set) and IfcOpenShell is not installed.
+    """
+    if output_format(path) == "ifc" or (ifc is not None and ifc is not False):
+        from gprcli.export.ifc import require_ifcopenshell
+
+        require_ifcopenshell()
+
+
 def write_all(
     plan: FloorPlan,
     mesh_path: str | os.PathLike,
@@ -55,50 +94,68 @@ def write_all(
     json: PathOption = True,
     png: PathOption = None,
     extra: dict | None = None,
+    *,
+    ifc: PathOption = None,
+    wall_thickness: float | None = None,
 ) -> list[Path]:
-    """Write the mesh and, beside it with the same stem, the .svg, .dxf and .json (and optionally a .png).
+    """Write the mesh (or IFC model) and, beside it with the same stem, the .svg, .dxf and .json (and
+    optionally a .png and an .ifc).
 
     Args:
         plan: the fused room.
-        mesh_path: .obj, .glb or .ply.
-        svg, dxf, json, png: True = beside the mesh (``<stem>.svg`` ...), None or False = off, or a path.
-            The PNG preview is off unless asked for.
+        mesh_path: .obj, .glb or .ply for a mesh; .ifc for an IFC model in its place (the side files are
+            written beside it all the same).
+        svg, dxf, json, png, ifc: True = beside the mesh (``<stem>.svg`` ...), None or False = off, or a
+            path. The PNG preview and the IFC model are off unless asked for.
         extra: extra top-level keys for the room JSON.
+        wall_thickness: the IFC walls' thickness, metres (default
+            :data:`gprcli.export.walls.DEFAULT_WALL_THICKNESS_M`).
     Returns:
-        The written paths, mesh first, in the order mesh, svg, dxf, json, png.
+        The written paths, mesh (or IFC) first, in the order mesh, svg, dxf, json, png, ifc.
     Raises:
-        InputError: a bad mesh suffix (checked before anything is written), see the writers.
+        InputError: a bad mesh suffix, a bad wall thickness, or IFC asked for without IfcOpenShell (all
+            checked before anything is written); see the writers.
         GeometryError: the plan cannot be exported (checked before anything is written).
     """
     from gprcli.export.dxf import write_dxf
-    from gprcli.export.mesh import mesh_format, write_mesh
+    from gprcli.export.ifc import write_ifc
+    from gprcli.export.mesh import write_mesh
     from gprcli.export.png import render_plan_png
-    from gprcli.export.room_json import plan_outline, write_room_json
+    from gprcli.export.room_json import write_room_json
     from gprcli.export.svg import write_svg
+    from gprcli.export.walls import DEFAULT_WALL_THICKNESS_M, check_thickness, plan_walls
 
     mesh_path = Path(mesh_path)
-    mesh_format(mesh_path)
-    plan_outline(plan)
-    written = [write_mesh(plan, mesh_path)]
+    thickness = DEFAULT_WALL_THICKNESS_M if wall_thickness is None else wall_thickness
+    check_formats(mesh_path, ifc)
+    check_thickness(thickness)
+    plan_walls(plan)  # checks the plan's outline
+    is_ifc = output_format(mesh_path) == "ifc"
+    written = [write_ifc(plan, mesh_path, thickness) if is_ifc else write_mesh(plan, mesh_path)]
     for option, suffix, writer in (
         (svg, ".svg", write_svg),
         (dxf, ".dxf", write_dxf),
         (json, ".json", lambda p, t: write_room_json(p, t, extra)),
         (png, ".png", render_plan_png),
+        (ifc, IFC_SUFFIX, lambda p, t: write_ifc(p, t, thickness)),
     ):
         target = side_file_path(option, mesh_path, suffix)
-        if target is not None:
+        if target is not None and target not in written:
             written.append(writer(plan, target))
     return written
 
 
 __all__ = [
+    "check_formats",
     "mesh_format",
+    "output_format",
     "plan_image",
     "read_room_json",
     "render_plan_png",
+    "require_ifcopenshell",
     "write_all",
     "write_dxf",
+    "write_ifc",
     "write_mesh",
     "write_room_json",
     "write_svg",

@@ -7,7 +7,10 @@ frame is DXF ``(x, y) = (X, Z)`` (:func:`gprcli.geometry.equirect.plan_xy`); vie
 - ``WALLS``: the room outline as a closed LWPOLYLINE (the walls);
 - ``ROOM``: the room outline as a closed LWPOLYLINE plus a label (area, height) at its centroid;
 - ``VIEWS``: each view's own layout outline, closed LWPOLYLINEs;
-- ``CAMERAS``: a circle, a heading line (the view's +Z) and the name per camera;
+- ``DIMENSIONS``: one aligned DIMENSION per wall (:func:`gprcli.export.walls.plan_walls`) measuring it in
+  metres, its dimension line outside the room, with ezdxf's rendered block so that any viewer shows it;
+- ``CAMERAS``: a circle, a heading line (the view's +Z) and the view's number per camera (placed to cover
+  no other number or camera), and under the plan the legend, one line ``"<number>  <file name>"`` per view;
 - ``NOTES``: the scale note (measured camera height or the 1.6 m default).
 """
 
@@ -29,10 +32,12 @@ from gprcli.export.room_json import (
     signed_area,
     view_polygons,
 )
+from gprcli.export.svg import camera_labels, heading_ticks, place_labels, tick_points
+from gprcli.export.walls import plan_walls
 from gprcli.fusion import FloorPlan
-from gprcli.geometry.equirect import plan_xy, rotate_xz
+from gprcli.geometry.equirect import plan_xy
 
-LAYERS = {"WALLS": 7, "ROOM": 8, "VIEWS": 9, "CAMERAS": 1, "NOTES": 7}  # name -> ACI colour
+LAYERS = {"WALLS": 7, "ROOM": 8, "DIMENSIONS": 3, "VIEWS": 9, "CAMERAS": 1, "NOTES": 7}  # name -> ACI colour
 INSUNITS_METRES = 6
 
 
@@ -60,24 +65,67 @@ def plan_dxf(plan: FloorPlan) -> ezdxf.document.Drawing:
         (c.x, c.y), align=TextEntityAlignment.MIDDLE_CENTER
     )
 
+    _add_dimensions(msp, plan, text_h)
+
     for q in view_polygons(plan):
         if len(q):
             msp.add_lwpolyline([tuple(map(float, p)) for p in plan_xy(q * s)], close=True,
                                dxfattribs={"layer": "VIEWS"})
 
-    for name, pose in zip(plan.names, plan.poses, strict=True):
-        centre = plan_xy(pose.t * s)
-        tip = centre + plan_xy(rotate_xz(np.array([0.0, 1.0]), pose.rotation_rad)) * 2.5 * text_h
+    labels = camera_labels(plan)
+    # The drawing helpers think in drawing coordinates (y down): DXF's (x, y) is their (x, -y).
+    flip = np.array([1.0, -1.0])
+    centres, tips = heading_ticks(plan, 2.5 * text_h)
+    sizes = np.array([[0.9 * text_h * len(t), text_h] for t in labels]).reshape(-1, 2)
+    bounds = (float(lo[0]) - 5 * text_h, -float(hi[1]) - 5 * text_h, float(hi[0]) + 5 * text_h,
+              -float(lo[1]) + 2 * text_h)
+    spots = place_labels(centres, sizes, 0.7 * text_h, bounds, tick_points(centres, tips)) * flip
+    for label, centre, tip, spot in zip(labels, centres * flip, tips * flip, spots, strict=True):
         msp.add_circle(tuple(map(float, centre)), radius=0.5 * text_h, dxfattribs={"layer": "CAMERAS"})
         msp.add_line(tuple(map(float, centre)), tuple(map(float, tip)), dxfattribs={"layer": "CAMERAS"})
-        msp.add_text(str(name), height=text_h, dxfattribs={"layer": "CAMERAS"}).set_placement(
-            (float(centre[0] + 0.8 * text_h), float(centre[1] - 1.5 * text_h))
+        msp.add_text(label, height=text_h, dxfattribs={"layer": "CAMERAS"}).set_placement(
+            tuple(map(float, spot)), align=TextEntityAlignment.MIDDLE_CENTER
         )
 
+    y = float(lo[1] - 4 * text_h)
     msp.add_text(camera_height_note(plan), height=0.8 * text_h, dxfattribs={"layer": "NOTES"}).set_placement(
-        (float(lo[0]), float(lo[1] - 3 * text_h))
+        (float(lo[0]), y)
     )
+    for label, name in zip(labels, plan.names, strict=True):
+        y -= 1.4 * text_h
+        msp.add_text(f"{label}  {name}", height=0.8 * text_h, dxfattribs={"layer": "CAMERAS"}).set_placement(
+            (float(lo[0]), y)
+        )
     return doc
+
+
+def _add_dimensions(msp, plan: FloorPlan, text_h: float) -> None:
+    """An aligned DIMENSION per wall on layer DIMENSIONS: metres to the centimetre, offset out of the room."""
+    walls = plan_walls(plan)
+    style = {
+        "dimtxt": 0.8 * text_h,  # text height
+        "dimasz": 0.6 * text_h,  # arrow size
+        "dimexo": 0.3 * text_h,  # extension lines start this far from the wall
+        "dimexe": 0.3 * text_h,  # and run on past the dimension line by this much
+        "dimgap": 0.2 * text_h,
+        "dimdec": 2,
+        "dimdsep": ord("."),
+        "dimzin": 0,  # keep trailing zeros: 4.00 m
+        "dimpost": "<> m",
+        "dimtad": 1,  # text above the dimension line
+        "dimlfac": 1.0,
+    }
+    for start, end, angle in zip(plan_xy(walls.start), plan_xy(walls.end), walls.angle_deg, strict=True):
+        # add_aligned_dim puts the dimension line left of p1 -> p2 for a positive distance and its text along
+        # p1 -> p2. The ring is counter-clockwise in (x, y) = (X, Z), room on the left: walls that run right
+        # (or straight up) are measured from their start with the line on the right (outside); the others
+        # from their end, so that no text is upside down, with the line on the left (outside again).
+        forward = -90.0 + 1e-9 < angle <= 90.0 + 1e-9
+        p1, p2 = (start, end) if forward else (end, start)
+        msp.add_aligned_dim(
+            p1=tuple(map(float, p1)), p2=tuple(map(float, p2)), distance=(-2.0 if forward else 2.0) * text_h,
+            dimstyle="Standard", override=style, dxfattribs={"layer": "DIMENSIONS"},
+        ).render()
 
 
 def write_dxf(plan: FloorPlan, path: str | os.PathLike) -> Path:

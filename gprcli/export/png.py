@@ -12,29 +12,85 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from shapely.geometry import Polygon
 
 from gprcli.atomic import write_bytes
 from gprcli.errors import InputError
 from gprcli.export.room_json import camera_height_note, plan_outline, signed_area, view_polygons
-from gprcli.export.svg import VIEW_COLOURS, plan_sheet, to_sheet
+from gprcli.export.svg import (
+    CHAR_WIDTH,
+    VIEW_COLOURS,
+    camera_labels,
+    heading_ticks,
+    legend_entries,
+    place_labels,
+    plan_sheet,
+    tick_points,
+    to_sheet,
+)
+from gprcli.export.walls import format_length, plan_walls, reading_angle_deg
 from gprcli.fusion import FloorPlan
-from gprcli.geometry.equirect import rotate_xz
 
 _SHIFT = 4  # OpenCV sub-pixel bits
 _ONE = 1 << _SHIFT
 FLOOR_RGB = (243, 239, 230)
 
 
+_FONT = cv2.FONT_HERSHEY_SIMPLEX
+
+
 def _ascii(text: str) -> str:
     return text.encode("ascii", "replace").decode("ascii")
+
+
+def _text_box(text: str, scale: float) -> tuple[int, int, int]:
+    """(width, height above the baseline, depth below it) of ``text`` in pixels."""
+    (w, h), base = cv2.getTextSize(_ascii(text), _FONT, scale, 1)
+    return w, h, base
+
+
+def _rotated_text_corners(centre: np.ndarray, size: tuple[int, int], angle_deg: float) -> np.ndarray:
+    """(4, 2) pixel corners of a (width, height) box centred at ``centre``, rotated clockwise on the image."""
+    a = np.radians(angle_deg)
+    along, across = np.array([np.cos(a), np.sin(a)]), np.array([-np.sin(a), np.cos(a)])
+    w, h = size
+    signs = np.array([(-1, -1), (1, -1), (1, 1), (-1, 1)], dtype=np.float64)
+    return centre + signs[:, :1] * along * w / 2 + signs[:, 1:] * across * h / 2
+
+
+def _draw_rotated_text(img: np.ndarray, text: str, centre: np.ndarray, angle_deg: float,
+                       colour: tuple[int, int, int], scale: float) -> None:
+    """Draw ``text`` centred at ``centre`` (pixels), its baseline turned ``angle_deg`` clockwise, in place."""
+    w, h, base = _text_box(text, scale)
+    pad = 2
+    stamp = np.zeros((h + base + 2 * pad, w + 2 * pad), dtype=np.uint8)
+    cv2.putText(stamp, _ascii(text), (pad, pad + h), _FONT, scale, 255, 1, cv2.LINE_AA)
+    sh, sw = stamp.shape
+    corners = _rotated_text_corners(np.asarray(centre, dtype=np.float64), (sw, sh), angle_deg)
+    x0, y0 = np.floor(corners.min(axis=0)).astype(int)
+    x1, y1 = np.ceil(corners.max(axis=0)).astype(int) + 1
+    # Rotate the stamp about its centre and move that centre onto ``centre`` in the region's frame.
+    m = cv2.getRotationMatrix2D(((sw - 1) / 2, (sh - 1) / 2), -angle_deg, 1.0)
+    m[:, 2] += np.asarray(centre) - (x0, y0) - ((sw - 1) / 2, (sh - 1) / 2)
+    alpha = cv2.warpAffine(stamp, m, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR).astype(np.float32) / 255
+    # Clip the region to the image.
+    ix0, iy0 = max(x0, 0), max(y0, 0)
+    ix1, iy1 = min(x1, img.shape[1]), min(y1, img.shape[0])
+    if ix0 >= ix1 or iy0 >= iy1:
+        return
+    a = alpha[iy0 - y0:iy1 - y0, ix0 - x0:ix1 - x0, None]
+    region = img[iy0:iy1, ix0:ix1].astype(np.float32)
+    img[iy0:iy1, ix0:ix1] = np.round(region * (1 - a) + np.asarray(colour, np.float32) * a).astype(np.uint8)
 
 
 def plan_image(plan: FloorPlan, size: int = 1000) -> np.ndarray:
     """Draw the plan: (H, W, 3) uint8 **RGB**, the longer side ``size`` pixels.
 
-    Walls black on a light floor, each view's layout outline faint in its colour, cameras as dots with a
-    heading tick (the view's +Z) and their names, a scale bar in metres with the camera-height note, and an
-    arrow for view 0's forward direction in the top-left corner.
+    Walls black on a light floor, with their lengths along them outside the room where a label fits
+    the wall without covering another; each view's layout outline faint in its colour; cameras as dots
+    with a heading tick (the view's +Z) and their number (placed to cover no other number or camera); a
+    scale bar in metres with the camera-height note; the legend of numbers and file names; an arrow for
+    view 0's forward direction in the top-left corner.
     """
     if size < 64:
         raise InputError(f"preview size must be at least 64 pixels, got {size}")
@@ -68,13 +124,29 @@ def plan_image(plan: FloorPlan, size: int = 1000) -> np.ndarray:
             cv2.polylines(img, [px(to_sheet(q * plan.camera_height_m))], True, faint, thick, cv2.LINE_AA, _SHIFT)
     cv2.polylines(img, [walls], True, (0, 0, 0), 2 * thick, cv2.LINE_AA, _SHIFT)
 
-    for i, (name, pose) in enumerate(zip(plan.names, plan.poses, strict=True)):
+    _draw_wall_lengths(img, plan, sheet, k, origin, 0.75 * font_scale)
+
+    labels = camera_labels(plan)
+    centres, tips = heading_ticks(plan, 2.5 * f)
+    label_scale = 1.1 * font_scale
+    boxes = np.array([_text_box(t, label_scale)[:2] for t in labels], dtype=np.float64).reshape(-1, 2) / k
+    spots = place_labels(centres, boxes + 0.1 * f, 0.45 * f,
+                         (sheet.x0, sheet.y0, sheet.x0 + sheet.width, sheet.footer_y - f), tick_points(centres, tips))
+    for i, (c, tip) in enumerate(zip(centres, tips, strict=True)):
         colour = VIEW_COLOURS[i % len(VIEW_COLOURS)]
-        c = to_sheet(pose.t * plan.camera_height_m)
-        tip = c + to_sheet(rotate_xz(np.array([0.0, 1.0]), pose.rotation_rad)) * 2.5 * f
         line(c, tip, colour, thick)
         cv2.circle(img, tuple(px(c)), int(round(0.3 * f * k * _ONE)), colour, -1, cv2.LINE_AA, _SHIFT)
-        text(str(name), c + np.array([0.5 * f, 1.2 * f]), colour, font_scale)
+    for i, (label, spot) in enumerate(zip(labels, spots, strict=True)):
+        tw, th, _ = _text_box(label, label_scale)
+        at = (spot - origin) * k + (-tw / 2, th / 2)
+        cv2.putText(img, label, (int(round(at[0])), int(round(at[1]))), _FONT, label_scale,
+                    VIEW_COLOURS[i % len(VIEW_COLOURS)], max(thick, 2), cv2.LINE_AA)
+
+    legend_scale = 0.75 * font_scale
+    for i, (label, name) in enumerate(legend_entries(plan)):
+        x, y = sheet.legend_at(i)
+        text(label, (x, y), VIEW_COLOURS[i % len(VIEW_COLOURS)], legend_scale)
+        text(name, (x + (len(label) + 1) * CHAR_WIDTH * sheet.legend_font, y), (60, 60, 60), legend_scale)
 
     bx, by, L = sheet.x0 + 0.08 * sheet.extent, sheet.footer_y, sheet.scale_len
     line((bx, by), (bx + L, by), (0, 0, 0), thick)
@@ -92,6 +164,30 @@ def plan_image(plan: FloorPlan, size: int = 1000) -> np.ndarray:
                     _SHIFT, 0.3)
     text("+Z: view 0 forward", (ax + 0.6 * f, ay - 0.8 * f), (0, 0, 0), 0.75 * font_scale)
     return img
+
+
+def _draw_wall_lengths(img: np.ndarray, plan: FloorPlan, sheet, k: float, origin: np.ndarray,
+                       scale: float) -> None:
+    """Each wall's length along it, outside the room, longest walls first; a label that is longer than
+    its wall, leaves the picture or would cover a label already drawn is left out (the SVG has them all).
+    """
+    walls = plan_walls(plan)
+    gap = (0.35 * sheet.font + sheet.stroke) * k  # pixels between the wall's centre line and the label
+    taken: list[Polygon] = []
+    frame = Polygon([(0, 0), (img.shape[1], 0), (img.shape[1], img.shape[0]), (0, img.shape[0])])
+    for i in np.argsort(-walls.length, kind="stable"):
+        label = format_length(walls.length[i])
+        w, h, base = _text_box(label, scale)
+        if w > 0.95 * walls.length[i] * k:
+            continue
+        angle = float(reading_angle_deg(to_sheet(walls.direction[i])))
+        out = to_sheet(walls.normal[i])
+        centre = (to_sheet(walls.midpoint[i]) - origin) * k + out * (gap + 0.5 * (h + base))
+        box = Polygon(_rotated_text_corners(centre, (w + 4, h + base + 4), angle))
+        if not frame.contains(box) or any(box.intersects(t) for t in taken):
+            continue
+        taken.append(box)
+        _draw_rotated_text(img, label, centre, angle, (0, 0, 0), scale)
 
 
 def render_plan_png(plan: FloorPlan, path: str | os.PathLike, size: int = 1000) -> Path:

@@ -279,7 +279,8 @@ def test_dxf_audit_layers_and_outline(tmp_path, name):
     centres = [(c.dxf.center.x, c.dxf.center.y) for c in circles]
     np.testing.assert_allclose(centres, plan.camera_positions * plan.camera_height_m)
     labels = {t.dxf.text for t in msp.query('TEXT[layer=="CAMERAS"]')}
-    assert labels == set(plan.names)
+    numbers = {str(i) for i in range(len(plan.names))}  # at the cameras; the legend names them
+    assert labels == numbers | {f"{i}  {name}" for i, name in enumerate(plan.names)}
     n_views = sum(1 for q in plan.view_polygons if len(q))
     assert len(msp.query('LWPOLYLINE[layer=="VIEWS"]')) == n_views
 

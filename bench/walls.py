@@ -1,0 +1,99 @@
+"""Benchmark: the per-view plan polygon of each ``--layout`` mode, on the annotated views of a data set.
+
+``python bench/walls.py --data ROOT [--limit N] [--weights W] [--threads 2]`` runs the shipped network on
+every panorama of ROOT that is inside a room and has a ``layout_visible`` (ZInD, or the ZInD-format
+synthetic tours), as ``gpr layout`` does (:func:`gprcli.pipeline.layout_file`: the panorama as both views
+of a pair, view A's boundaries refined on the image's edges, the wall direction measured from the
+image). From that one prediction it builds the single-view plan with each polygon of
+:class:`~gprcli.layout.LayoutConfig` (``walls``, the default; ``manhattan``; ``raw``) and prints per view
+the annotated corner count and, per mode, the plan's vertex count and its 2D IoU against
+``layout_visible`` (:func:`gprcli.metrics.iou2d`). The summary gives per mode the median over views of
+vertices / annotated corners, the ratio of the median counts, the mean IoU, and the milliseconds of
+:func:`~gprcli.layout.layout_from_boundaries` per view.
+
+The issue's targets (15) for the default: median vertices at most 2 x the annotated corners, and mean IoU
+at most 0.01 below raw's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+MODES = ("raw", "manhattan", "walls")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--data", required=True)
+    parser.add_argument("--limit", type=int, default=None, help="at most this many views")
+    parser.add_argument("--weights", default=None)
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    from gprcli.data.zind import load_root
+    from gprcli.fusion import fuse
+    from gprcli.geometry.pose import Pose
+    from gprcli.layout import LayoutConfig, layout_from_boundaries
+    from gprcli.metrics import iou2d
+    from gprcli.pipeline import Estimator, read_inputs
+
+    default = LayoutConfig()
+    configs = {mode: dataclasses.replace(default, polygon=mode) for mode in MODES}
+    views = [p for p in load_root(Path(args.data)) if p.is_inside and p.layout_visible is not None]
+    views = views[: args.limit]
+    estimator = Estimator("gprnet", args.weights, default)
+    rows = []
+    seconds = {mode: 0.0 for mode in MODES}
+    for k, pano in enumerate(views):
+        # As pipeline.layout_file, with the one prediction shared by the three polygons.
+        (image,), (full,) = read_inputs([pano.image_path], estimator)
+        prediction = estimator.refined(estimator.predict(image, image), full, full)
+        frame = estimator.wall_frame(full)
+        direction = None if frame is None else frame.plan_direction
+        row = {"view": pano.key, "corners": len(pano.layout_visible)}
+        for mode, config in configs.items():
+            start = time.perf_counter()
+            layout = layout_from_boundaries(prediction.ceiling_v[0], prediction.floor_v[0], prediction.u, config,
+                                            direction)
+            seconds[mode] += time.perf_counter() - start
+            plan = fuse([layout], [Pose.identity()]).polygon  # the polygon `gpr layout` writes
+            row[mode] = (len(plan), iou2d(plan, pano.layout_visible))
+        rows.append(row)
+        print(f"\r{k + 1}/{len(views)}", end="", file=sys.stderr, flush=True)
+    print(file=sys.stderr)
+    if not rows:
+        sys.exit(f"{args.data}: no panorama with an image and a layout_visible")
+
+    print(f"python bench/walls.py {' '.join(sys.argv[1:])}   ({len(rows)} views; default polygon: {default.polygon})")
+    header = "".join(f" {mode + ' verts':>15s} {'IoU':>6s}" for mode in MODES)
+    print(f"{'view':34s} {'corners':>7s}{header}")
+    for row in rows:
+        cells = "".join(f" {row[m][0]:15d} {row[m][1]:6.3f}" for m in MODES)
+        print(f"{row['view']:34s} {row['corners']:7d}{cells}")
+    corners = np.array([r["corners"] for r in rows], dtype=float)
+    print(f"\n{'mode':10s} {'median verts/corners':>20s} {'median verts / median corners':>30s} "
+          f"{'mean IoU':>9s} {'ms/view':>8s}")
+    summary = {}
+    for mode in MODES:
+        verts = np.array([r[mode][0] for r in rows], dtype=float)
+        ious = np.array([r[mode][1] for r in rows])
+        summary[mode] = (float(np.median(verts / corners)), float(np.median(verts) / np.median(corners)),
+                         float(ious.mean()))
+        print(f"{mode:10s} {summary[mode][0]:20.2f} {summary[mode][1]:30.2f} {summary[mode][2]:9.4f} "
+              f"{1000 * seconds[mode] / len(rows):8.1f}")
+    ratio, ratio_of_medians, mean_iou = summary[default.polygon]
+    change = mean_iou - summary["raw"][2]
+    print(f"\ndefault ({default.polygon}): median verts/corners {ratio:.2f} (target <= 2: "
+          f"{'met' if ratio <= 2 else 'NOT met'}; ratio of medians {ratio_of_medians:.2f}); mean IoU minus raw's "
+          f"{change:+.4f} (target >= -0.01: {'met' if change >= -0.01 else 'NOT met'})")
+
+
+if __name__ == "__main__":
+    main()

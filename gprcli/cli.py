@@ -298,13 +298,19 @@ def synth_command(
     seed: int = typer.Option(0, "--seed", help="Data set seed: the same seed gives the same bytes."),
     size: str = typer.Option("1024x512", "--size", help="Panorama size WxH (W = 2 H)."),
     workers: int = typer.Option(1, "--workers", min=1, help="Processes (the output does not depend on it)."),
+    world: str = typer.Option(
+        "rooms",
+        "--world",
+        help="rooms: one room per tour, painted doors (what the shipped weights were trained on); "
+        "homes: rooms joined by see-through doors and openings, closets, hallways, rooms up to ~10 m.",
+    ),
 ) -> None:
     """Render synthetic rooms as ZInD-format tours (zind_data.json + panos/*.jpg)."""
     from gprcli.data.synth import synthesize
 
     try:
         with progress_bar("synth", tours) as advance:
-            folders = synthesize(out, tours, seed, _parse_size(size), workers, progress=advance)
+            folders = synthesize(out, tours, seed, _parse_size(size), workers, progress=advance, world=world)
         console.print(f"{len(folders)} tours written to {out}")
     except GprError as err:
         fail(err)

@@ -45,8 +45,11 @@ class RoomLook:
     box_textures: list[np.ndarray]
 
 
-def make_look(room: Room, rng: np.random.Generator) -> RoomLook:
-    """Draw a random appearance for ``room`` (textures scaled to the room's camera height)."""
+def make_look(room: Room, rng: np.random.Generator, painted_open_doors: float = 0.35) -> RoomLook:
+    """Draw a random appearance for ``room`` (textures scaled to the room's camera height).
+
+    ``painted_open_doors``: share of door decals painted as open (a view into a room beyond).
+    """
     unit = 1.0 / room.camera_m
     floor_img, floor_tile_m = tex.floor_texture(rng, TEX)
     decals: list[np.ndarray | None] = []
@@ -54,7 +57,7 @@ def make_look(room: Room, rng: np.random.Generator) -> RoomLook:
     for f in room.features:
         wm, hm = (f.w1 - f.w0) * room.camera_m, (f.z1 - f.z0) * room.camera_m
         if f.kind == "door":
-            decal, _open = tex.door_decal(rng, wm, hm)
+            decal, _open = tex.door_decal(rng, wm, hm, painted_open_doors)
         elif f.kind == "window":
             decal = tex.window_decal(rng, wm, hm)
         elif f.kind == "opening":
@@ -90,12 +93,13 @@ def make_look(room: Room, rng: np.random.Generator) -> RoomLook:
 
 
 def cast_walls(
-    origin: np.ndarray, directions: np.ndarray, polygon: np.ndarray
+    origin: np.ndarray, directions: np.ndarray, polygon: np.ndarray, t_min: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """First wall hit of each ray: (distance (N,), wall index (N,), fraction along that wall (N,)).
 
     ``origin`` (2,), ``directions`` (N, 2) unit vectors, ``polygon`` (K, 2) in one frame; a ray that hits
-    nothing gets distance inf (index 0, fraction 0).
+    nothing gets distance inf (index 0, fraction 0). ``t_min`` (N,), optional: only hits farther than
+    ``t_min + 1e-6`` along each ray count (a ray continued through a doorway at distance ``t_min``).
     """
     starts, vectors = polygon_edges(polygon)
     d = directions[:, None, :]
@@ -104,7 +108,8 @@ def cast_walls(
     with np.errstate(divide="ignore", invalid="ignore"):
         t = (rel[..., 0] * vectors[None, :, 1] - rel[..., 1] * vectors[None, :, 0]) / denom
         s = (rel[..., 0] * d[..., 1] - rel[..., 1] * d[..., 0]) / denom
-    ok = (np.abs(denom) > 1e-12) & (t > 1e-9) & (s >= -1e-9) & (s <= 1 + 1e-9)
+    near = 1e-9 if t_min is None else np.asarray(t_min, np.float64)[:, None] + 1e-6
+    ok = (np.abs(denom) > 1e-12) & (t > near) & (s >= -1e-9) & (s <= 1 + 1e-9)
     t = np.where(ok, t, np.inf)
     k = np.argmin(t, axis=1)
     n = np.arange(len(directions))
@@ -159,12 +164,38 @@ def _lowres(fn, rows: np.ndarray, cols: np.ndarray, factor: int = 4) -> np.ndarr
     return cv2.resize(coarse, (n_c, n_r), interpolation=cv2.INTER_LINEAR)
 
 
+@dataclass
+class Portal:
+    """An open door or opening of a room, seen through: feature index in the room, and the space behind.
+
+    ``room`` is the adjoining space (its own polygon, walls, floor and ceiling, same floor frame and units),
+    ``feature`` its matching door/opening on the shared wall (the far face of the wall, ``thickness``
+    camera heights away), ``portals`` the adjoining space's own open doors (followed to a fixed depth) and
+    ``jamb`` the colour of the wall's cut faces seen inside the doorway.
+    """
+
+    feature: int
+    room: Room
+    look: RoomLook
+    far_feature: int
+    jamb: np.ndarray
+    portals: list[Portal]
+
+
 def render_panorama(
-    room: Room, look: RoomLook, index: int, size: tuple[int, int], rng: np.random.Generator
+    room: Room,
+    look: RoomLook,
+    index: int,
+    size: tuple[int, int],
+    rng: np.random.Generator,
+    portals: list[Portal] | None = None,
 ) -> np.ndarray:
-    """Render camera ``index`` of ``room``: (H, W, 3) uint8 BGR (OpenCV order), H = size[1], W = size[0]."""
+    """Render camera ``index`` of ``room``: (H, W, 3) uint8 BGR (OpenCV order), H = size[1], W = size[0].
+
+    ``portals``: the room's open doors and openings; a ray through one (below its top) continues into
+    the space behind and renders what it hits there. None or empty: every feature is a painted decal.
+    """
     width, height = size
-    hc = float(room.ceiling)
     t = room.cameras[index]
     yaw = math.radians(float(room.yaws_deg[index]))
     lon = u_to_lon(column_to_u(np.arange(width), width))
@@ -176,6 +207,127 @@ def render_panorama(
     dirs = np.stack([c * lx - s * ly, s * lx + c * ly], -1)
     dist, edge, frac = cast_walls(t, dirs, room.complete)
     dist = np.where(np.isfinite(dist), dist, 1e3)
+    out = _surfaces(room, look, t, dirs, dist, edge, frac, lat, tan_lat, width)
+    if portals:
+        _see_through(out, room, portals, t, dirs, dist, edge, frac, lat, tan_lat, width, depth=0)
+
+    # ---- furniture boxes
+    box_depth = np.full((height, width), np.inf, np.float32)
+    for bx, btex in zip(room.boxes, look.box_textures, strict=True):
+        _render_box(out, box_depth, bx, btex, t, dirs, dist, tan_lat, look)
+
+    # ---- camera effects
+    return _camera_effects(out, lat, lon, rng)
+
+
+MAX_PORTAL_DEPTH = 2  # doorways followed from the camera's room (a door seen through a door is followed)
+
+
+def _outline_position(polygon: np.ndarray, edge: np.ndarray, frac: np.ndarray) -> np.ndarray:
+    """Distance along the polygon outline (from vertex 0) of the points (edge, fraction), (N,)."""
+    _, vectors = polygon_edges(polygon)
+    lengths = np.linalg.norm(vectors, axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(lengths)[:-1]])
+    return cum[edge] + frac * lengths[edge]
+
+
+def _see_through(
+    out: np.ndarray,
+    room: Room,
+    portals: list[Portal],
+    t: np.ndarray,
+    dirs: np.ndarray,
+    dist: np.ndarray,
+    edge: np.ndarray,
+    frac: np.ndarray,
+    lat: np.ndarray,
+    tan_lat: np.ndarray,
+    width: int,
+    depth: int,
+) -> None:
+    """Replace, in place, the doorway pixels of ``out`` (H, N, 3) by the spaces behind the portals.
+
+    ``dirs`` (N, 2), ``dist``/``edge``/``frac`` (N,): the columns' rays and their hits on ``room``'s walls.
+    A pixel is in the doorway where the wall height it sees lies within the door's [z0, z1] and its column
+    hits the door's span; it sees the wall's cut face (``jamb``) unless the ray also passes the far face's
+    opening, and then the adjoining space (its walls, floor, ceiling, boxes and, up to
+    ``MAX_PORTAL_DEPTH``, its own open doors).
+    """
+    pos = _outline_position(room.complete, edge, frac)
+    _, vectors = polygon_edges(room.complete)
+    lengths = np.linalg.norm(vectors, axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(lengths)[:-1]])
+    for p in portals:
+        f = room.features[p.feature]
+        cols = np.nonzero((edge == f.edge) & (pos >= cum[f.edge] + f.w0) & (pos <= cum[f.edge] + f.w1))[0]
+        if len(cols) == 0:
+            continue
+        d_near = dist[cols]
+        h_near = d_near[None, :].astype(np.float32) * tan_lat[:, None] + np.float32(1.0)
+        door = (h_near >= f.z0) & (h_near <= f.z1)
+        if not door.any():
+            continue
+        # through the wall: the far face is the adjoining space's first wall hit beyond this one
+        far = p.room.features[p.far_feature]
+        d_far, e_far, fr_far = cast_walls(t, dirs[cols], p.room.complete, t_min=d_near)
+        far_pos = _outline_position(p.room.complete, e_far, fr_far)
+        f_cum = _outline_position(p.room.complete, np.array([far.edge]), np.zeros(1))[0]
+        clear = (
+            np.isfinite(d_far)
+            & (e_far == far.edge)
+            & (far_pos >= f_cum + far.w0)
+            & (far_pos <= f_cum + far.w1)
+        )
+        h_far = np.where(clear, d_far, 0.0)[None, :].astype(np.float32) * tan_lat[:, None] + np.float32(1.0)
+        # a doorway from the floor (or up to the ceiling) shows the floor (ceiling) running through it
+        low = (h_far >= far.z0) | (far.z0 <= 1e-9)
+        high = (h_far <= far.z1) | (far.z1 >= min(room.ceiling, p.room.ceiling) - 1e-9)
+        through = door & clear[None, :] & low & high
+        block = out[:, cols]
+        jamb = door & ~through
+        if jamb.any():
+            np.copyto(
+                block, (p.jamb * np.float32(0.85 * p.look.ambient)).astype(np.float32), where=jamb[..., None]
+            )
+        sub = np.nonzero(through.any(axis=0))[0]
+        if len(sub):
+            sc = cols[sub]
+            d2, e2, f2 = cast_walls(t, dirs[sc], p.room.complete, t_min=d_far[sub])
+            d2 = np.where(np.isfinite(d2), d2, 1e3)
+            img = _surfaces(p.room, p.look, t, dirs[sc], d2, e2, f2, lat, tan_lat, width)
+            if depth + 1 < MAX_PORTAL_DEPTH and p.portals:
+                _see_through(
+                    img, p.room, p.portals, t, dirs[sc], d2, e2, f2, lat, tan_lat, width, depth=depth + 1
+                )
+            box_depth = np.full(img.shape[:2], np.inf, np.float32)
+            for bx, btex in zip(p.room.boxes, p.look.box_textures, strict=True):
+                _render_box(img, box_depth, bx, btex, t, dirs[sc], d2, tan_lat, p.look)
+            part = block[:, sub]
+            np.copyto(part, img, where=through[:, sub, None])
+            block[:, sub] = part
+        out[:, cols] = block
+
+
+def _surfaces(
+    room: Room,
+    look: RoomLook,
+    t: np.ndarray,
+    dirs: np.ndarray,
+    dist: np.ndarray,
+    edge: np.ndarray,
+    frac: np.ndarray,
+    lat: np.ndarray,
+    tan_lat: np.ndarray,
+    width: int,
+) -> np.ndarray:
+    """Walls (with decals), floor and ceiling of ``room`` seen along N column rays: (H, N, 3) float32 RGB.
+
+    ``t`` (2,) camera position, ``dirs`` (N, 2) floor-frame directions, ``dist``/``edge``/``frac`` (N,)
+    the rays' wall hits (finite), ``lat``/``tan_lat`` (H,) row latitudes, ``width`` the panorama width
+    (for the angular size of a column).
+    """
+    height = len(lat)
+    hc = float(room.ceiling)
     _, vectors = polygon_edges(room.complete)
     lengths = np.linalg.norm(vectors, axis=1)
     cum = np.concatenate([[0.0], np.cumsum(lengths)[:-1]])
@@ -188,12 +340,12 @@ def render_panorama(
 
     # Per column: rows [0, n_ceil) see the ceiling, rows [first_floor, H) the floor, the rest the wall.
     row_ids = np.arange(height)
-    col_ids = np.arange(width)
+    col_ids = np.arange(len(dirs))
     n_ceil = np.searchsorted(-tan_lat, -np.float32(hc - 1.0) / d32, side="left")
     first_floor = np.searchsorted(-tan_lat, np.float32(1.0) / d32, side="right")
     wb0, wb1 = int(n_ceil.min()), int(first_floor.max())
     cb, fb = int(n_ceil.max()), int(first_floor.min())
-    out = np.empty((height, width, 3), np.float32)
+    out = np.empty((height, len(dirs), 3), np.float32)
 
     # ---- walls, on the band of rows where any column sees a wall
     wrows = row_ids[wb0:wb1]
@@ -320,14 +472,7 @@ def render_panorama(
         out[rows] = colour
     wall_mask = (wrows[:, None] >= n_ceil[None, :]) & (wrows[:, None] < first_floor[None, :])
     np.copyto(out[wb0:wb1], wall, where=wall_mask[..., None])
-
-    # ---- furniture boxes
-    box_depth = np.full((height, width), np.inf, np.float32)
-    for bx, btex in zip(room.boxes, look.box_textures, strict=True):
-        _render_box(out, box_depth, bx, btex, t, dirs, dist, tan_lat, look)
-
-    # ---- camera effects
-    return _camera_effects(out, lat, lon, rng)
+    return out
 
 
 def _render_box(

@@ -61,6 +61,7 @@ class Box:
     half_length: float
     half_depth: float
     height: float
+    kind: str = "furniture"  # or "leaf": an open door's leaf
 
     def footprint(self) -> np.ndarray:
         """(4, 2) footprint corners, counter-clockwise."""
@@ -470,12 +471,16 @@ def _on_boundary(poly: np.ndarray, seg: np.ndarray) -> bool:
     return bool(Polygon(poly).exterior.distance(LineString(seg)) < 1e-6)
 
 
-def pano_annotations(room: Room, image_paths: list[str]) -> dict:
+def pano_annotations(
+    room: Room, image_paths: list[str], complete_id: int = 1, first_partial: int = 1, first_pano: int = 1
+) -> dict:
     """The ZInD ``merger`` subtree for this room: {complete_room_01: {partial_room_XX: {pano_N: ...}}}.
 
     Args:
         room: the room (floor frame, camera heights).
         image_paths: per camera, its ``panos/...jpg`` path relative to the tour folder.
+        complete_id, first_partial, first_pano: the numbers of this complete room, of its first partial
+            room and of its first pano (ZInD numbers them across the whole tour).
     """
     items = feature_segments(room)
     complete_items = items
@@ -523,5 +528,6 @@ def pano_annotations(room: Room, image_paths: list[str]) -> dict:
             "layout_complete": complete,
             "layout_visible": layout(vis, vis_items),
         }
-        partial_rooms.setdefault(f"partial_room_{k + 1:02d}", {})[f"pano_{i + 1}"] = pano
-    return {"complete_room_01": partial_rooms}
+        partial = f"partial_room_{k + first_partial:02d}"
+        partial_rooms.setdefault(partial, {})[f"pano_{i + first_pano}"] = pano
+    return {f"complete_room_{complete_id:02d}": partial_rooms}

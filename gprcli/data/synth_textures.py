@@ -205,6 +205,15 @@ def box_texture(rng: np.random.Generator, size: int = 64) -> np.ndarray:
     return _colourise(base, fractal_noise(rng, size, (32, 64)), 0.25)
 
 
+def leaf_texture(rng: np.random.Generator, size: int = 64) -> np.ndarray:
+    """An open door's leaf: stained wood or off-white paint with faint grain, tileable (size, size, 3)."""
+    if rng.random() < 0.45:
+        base = _jitter(rng, WOODS[rng.integers(len(WOODS))], 0.1)
+        return _colourise(base, blur_wrap(fractal_noise(rng, size, (16, 64)), 0.3, 3.0), 0.25)
+    base = _jitter(rng, np.full(3, rng.uniform(0.82, 0.95), np.float32), 0.03)
+    return _colourise(base, fractal_noise(rng, size, (4, 16)), 0.03)
+
+
 def _frame(img: np.ndarray, colour: np.ndarray, px: int) -> None:
     img[:px] = colour
     img[-px:] = colour
@@ -212,12 +221,17 @@ def _frame(img: np.ndarray, colour: np.ndarray, px: int) -> None:
     img[:, -px:] = colour
 
 
-def door_decal(rng: np.random.Generator, width_m: float, height_m: float) -> tuple[np.ndarray, bool]:
-    """A door with its frame, (rows, cols, 3) with row 0 at the TOP; returns (decal, is_open)."""
+def door_decal(
+    rng: np.random.Generator, width_m: float, height_m: float, open_chance: float = 0.35
+) -> tuple[np.ndarray, bool]:
+    """A door with its frame, (rows, cols, 3) with row 0 at the TOP; returns (decal, is_open).
+
+    ``open_chance``: probability of a painted view into a room beyond instead of a closed leaf.
+    """
     h = 200
     w = max(16, int(round(h * width_m / height_m)))
     trim = _jitter(rng, WOODS[rng.integers(len(WOODS))] if rng.random() < 0.6 else np.full(3, 0.9), 0.08)
-    is_open = bool(rng.random() < 0.35)
+    is_open = bool(rng.random() < open_chance)
     if is_open:  # a view into a dimmer room beyond
         beyond = _jitter(rng, WALL_PAINTS[rng.integers(len(WALL_PAINTS))] * rng.uniform(0.35, 0.7), 0.1)
         img = np.broadcast_to(beyond, (h, w, 3)).copy()

@@ -184,3 +184,176 @@ def test_bad_arguments(tmp_path: Path) -> None:
         synthesize(tmp_path, tours=1, seed=0, size=(300, 100))
     with pytest.raises(InputError):
         synthesize(tmp_path, tours=1, seed=0, workers=0)
+
+
+# --------------------------------------------------------------------------------------------------
+# The "homes" world: see-through doors and openings, several rooms per tour
+# --------------------------------------------------------------------------------------------------
+def test_homes_same_seed_same_bytes(tmp_path: Path) -> None:
+    a = synthesize(tmp_path / "a", tours=2, seed=3, size=SIZE, world="homes")
+    b = synthesize(tmp_path / "b", tours=2, seed=3, size=SIZE, workers=2, world="homes")
+    rooms = synthesize(tmp_path / "r", tours=1, seed=3, size=SIZE)
+    for ta, tb in zip(a, b, strict=True):
+        files_a = sorted(f.relative_to(ta) for f in ta.rglob("*") if f.is_file())
+        assert files_a == sorted(f.relative_to(tb) for f in tb.rglob("*") if f.is_file())
+        for f in files_a:
+            assert (ta / f).read_bytes() == (tb / f).read_bytes(), f
+    assert (a[0] / "zind_data.json").read_bytes() != (rooms[0] / "zind_data.json").read_bytes()
+    with pytest.raises(InputError):
+        synthesize(tmp_path / "x", tours=1, seed=0, world="castles")
+
+
+@pytest.fixture(scope="module")
+def home_tours(tmp_path_factory) -> list[Path]:
+    return synthesize(tmp_path_factory.mktemp("homes"), tours=6, seed=11, size=SIZE, world="homes")
+
+
+def test_homes_load_as_zind(home_tours: list[Path]) -> None:
+    from gprcli.data.zind import find_pairs, load_root
+
+    panos = load_root(home_tours[0].parent)
+    assert len(panos) == sum(len(_panos(t)) for t in home_tours)
+    assert len({p.key for p in panos}) == len(panos)  # pano names are unique within a tour
+    assert len({p.room_key for p in panos}) > len(home_tours)  # some tours have several complete rooms
+    pairs = find_pairs(panos)
+    assert pairs and all(p.a.room_key == p.b.room_key for p in pairs)
+    for tour in home_tours:
+        for p in _panos(tour):
+            vis = Polygon(p["layout_visible"]["vertices"])
+            comp = Polygon(p["layout_complete"]["vertices"])
+            assert vis.is_valid and comp.is_valid
+            assert vis.difference(comp.buffer(1e-7)).area < 1e-6 * comp.area  # (GEOS: exact twins can fail)
+            assert comp.buffer(1e-6).contains(Polygon([(0, 0), (1e-9, 0), (0, 1e-9)]))
+
+
+def test_home_rooms_never_overlap_and_doorways_lie_on_both_walls() -> None:
+    from gprcli.data.synth_homes import random_home
+    from gprcli.data.synth_rooms import feature_segments
+
+    for i in range(30):
+        home = random_home(np.random.default_rng([5, i]))
+        polys = [Polygon(r.complete) for r in home.rooms]
+        for j, pj in enumerate(polys):
+            assert pj.is_valid
+            for pk in polys[j + 1 :]:
+                assert pj.distance(pk) > 0.04 / home.camera_m  # walls have a thickness
+        for link in home.links:
+            seg_a = dict((id(f), s) for f, s in feature_segments(home.rooms[link.a]))
+            seg_b = dict((id(f), s) for f, s in feature_segments(home.rooms[link.b]))
+            fa = home.rooms[link.a].features[link.feature_a]
+            fb = home.rooms[link.b].features[link.feature_b]
+            assert fa.kind == fb.kind and fa.kind in ("door", "opening")
+            assert (fa.z0, fa.z1) == (fb.z0, fb.z1)
+            a, b = seg_a[id(fa)], seg_b[id(fb)]
+            # the two faces of one doorway: same width, ``thickness`` apart
+            assert np.linalg.norm(a[1] - a[0]) == pytest.approx(np.linalg.norm(b[1] - b[0]), abs=1e-6)
+            gap = min(np.linalg.norm(a[0] - b[1]), np.linalg.norm(a[0] - b[0]))
+            assert gap == pytest.approx(link.thickness, abs=1e-6)
+
+
+def test_home_sizes_and_kinds() -> None:
+    from gprcli.data.synth_homes import random_home
+
+    kinds: dict[str, int] = {}
+    longest, closet_cams, shaped_halls = [], 0, 0
+    for i in range(80):
+        home = random_home(np.random.default_rng([9, i]))
+        assert len(home.rooms[0].cameras) >= 2
+        for room, kind in zip(home.rooms, home.kinds, strict=True):
+            kinds[kind] = kinds.get(kind, 0) + 1
+            rect = Polygon(room.complete).minimum_rotated_rectangle
+            xy = np.asarray(rect.exterior.coords)[:4] * home.camera_m
+            sides = np.linalg.norm(np.diff(np.vstack([xy, xy[:1]]), axis=0), axis=1)
+            assert 0.5 <= sides.min() and sides.max() <= 10.6, (i, kind, sides)
+            longest.append(sides.max())
+            closet_cams += kind == "closet" and len(room.cameras) > 0
+            shaped_halls += kind == "hallway" and len(room.complete) >= 6
+    assert {"closet", "hallway", "garage", "living", "bedroom", "bathroom"} <= set(kinds)
+    assert closet_cams >= 3 and shaped_halls >= 2
+    assert max(longest) > 9.0 and np.mean(np.asarray(longest) > 7.0) > 0.05
+
+
+def _flat_look(look, rng, wall: float, floor: float) -> None:
+    from gprcli.data.synth_textures import mip_pyramid
+
+    look.wall = mip_pyramid(np.full((256, 256, 3), wall, np.float32))
+    look.floor = mip_pyramid(np.full((256, 256, 3), floor, np.float32))
+    look.ceiling = mip_pyramid(np.full((256, 256, 3), wall, np.float32))
+    look.skirting_height = 0.0
+    look.decals = [None] * len(look.decals)
+    look.box_textures = []
+
+
+def test_open_door_shows_the_room_behind_at_its_true_distance() -> None:
+    """A ray through an open door: the image's floor/wall edge is at the far room's wall, the layout's
+    at the door (ZInD closes the room across it)."""
+    from gprcli.data.synth import home_looks, render_home
+    from gprcli.data.synth_homes import Home, Link
+    from gprcli.data.synth_rooms import Room, WallFeature
+
+    # Room A: 4 x 3 with a door (x in [1.5, 2.5]) in its wall y = 0; room B behind it, the wall 0.1 thick,
+    # B's far wall at y = -3.1. Camera at (2, 1.5) facing -y (yaw 180: the image centre column).
+    room_a = Room(
+        complete=np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0], [0.0, 3.0]]),
+        partials=[np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0], [0.0, 3.0]])],
+        cut=None,
+        ceiling=1.7,
+        camera_m=1.5,
+        cameras=np.array([[2.0, 1.5], [1.0, 2.0]]),
+        yaws_deg=np.array([180.0, 0.0]),
+        camera_partial=np.array([0, 0]),
+        features=[WallFeature("door", 0, 1.5, 2.5, 0.0, 1.4)],
+    )
+    b_poly = np.array([[0.5, -3.1], [3.5, -3.1], [3.5, -0.1], [0.5, -0.1]])
+    room_b = Room(
+        complete=b_poly,
+        partials=[b_poly],
+        cut=None,
+        ceiling=1.7,
+        camera_m=1.5,
+        cameras=np.zeros((0, 2)),
+        yaws_deg=np.zeros(0),
+        camera_partial=np.zeros(0, int),
+        features=[WallFeature("door", 2, 1.0, 2.0, 0.0, 1.4)],  # edge 2: (3.5, -0.1) -> (0.5, -0.1)
+    )
+    size = (512, 256)
+    for see_through, far in ((True, 4.6), (False, 1.5)):
+        home = Home(
+            rooms=[room_a, room_b], links=[Link(0, 0, 1, 0, 0.1)] if see_through else [], camera_m=1.5
+        )
+        rng = np.random.default_rng(0)
+        looks = home_looks(home, rng)
+        for look in looks:
+            _flat_look(look, rng, wall=0.9, floor=0.15)
+        if not see_through:  # a closed door, painted flat grey on the wall
+            looks[0].decals[0] = np.full((8, 8, 3), 0.9, np.float32)
+        merger, images = render_home(home, looks, size, rng)
+        pano = merger["complete_room_01"]["partial_room_01"]["pano_1"]
+        img = cv2.imdecode(np.frombuffer(images[pano["image_path"]], np.uint8), cv2.IMREAD_GRAYSCALE)
+        col = size[0] // 2
+        profile = img[size[1] // 2 : int(size[1] * 0.85), col - 1 : col + 2].astype(np.float32).mean(axis=1)
+        edge_row = size[1] // 2 + int(np.argmax(-np.diff(profile))) + 0.5
+        expected = v_to_row(depth_to_boundary_v(np.array([far]), 1.0, floor=True), size[1])[0]
+        assert abs(edge_row - expected) <= 1.5, (see_through, edge_row, expected)
+        # the annotation is room A's own polygon, closed across the door, with the door on it
+        depth = horizon_depth(_local_to_camera(pano["layout_visible"]["vertices"]), column_centres(size[0]))
+        assert depth[col] == pytest.approx(1.5, abs=0.02)
+        assert Polygon(pano["layout_complete"]["vertices"]).area == pytest.approx(12.0)
+        assert len(pano["layout_complete"]["doors"]) == 3
+
+
+def test_cli_synth_world_option(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from gprcli.cli import app
+
+    runner = CliRunner()
+    res = runner.invoke(
+        app, ["synth", str(tmp_path / "h"), "--tours", "1", "--size", "128x64", "--world", "homes"]
+    )
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "h" / tour_id(0, 0) / "zind_data.json").is_file()
+    res = runner.invoke(
+        app, ["synth", str(tmp_path / "x"), "--tours", "1", "--size", "128x64", "--world", "caves"]
+    )
+    assert res.exit_code != 0 and "--world" in res.output

@@ -1,0 +1,528 @@
+"""Multi-room synthetic homes (``gpr synth --world homes``): rooms joined by see-through doors and openings.
+
+A :class:`Home` is a main room (a living room, open-plan space, garage, bedroom, kitchen, bathroom or a
+hallway of I/L/T/U shape, up to about 10 m across) with adjoining spaces attached outside its walls
+behind its doors and openings: closets (reach-in and walk-in), hallways (along the wall or running away
+from it), and other rooms. Walls between two spaces have a thickness (8 to 16 cm), so rooms never
+touch, as in ZInD. Every space is a :class:`~gprcli.data.synth_rooms.Room` in the tour's floor frame, in
+camera-height units; spaces with cameras become complete rooms of the tour, the others are only seen
+through doorways. Each doorway is a :class:`Link`: the door or opening on each face of the wall.
+
+The renderer follows a link (:class:`gprcli.data.synth_render.Portal`); the annotation of a room is its
+own polygon, closed across the doorway, with the door/opening on it, exactly as ZInD annotates.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from shapely.geometry import Point, Polygon
+from shapely.geometry import box as shapely_box
+
+from gprcli.data.synth_rooms import (
+    Box,
+    Room,
+    WallFeature,
+    _corner_cut,
+    _free,
+    _notch,
+    _place_boxes,
+    _place_cameras,
+    _protrusion,
+    _sample_in,
+    _split,
+    _vertices,
+)
+from gprcli.geometry.polygon import polygon_edges
+
+MAX_EXTENT_M = 10.5  # the largest room side (metres)
+
+# Main room kinds: (probability, labels, width range, depth range, shapes and their probabilities).
+MAIN_KINDS: dict[str, tuple[float, tuple[str, ...], tuple[float, float], tuple[float, float], dict]] = {
+    "living": (
+        0.24,
+        ("living room", "family room", "dining room", "great room"),
+        (4.5, 10.0),
+        (3.8, 8.0),
+        {"rect": 0.25, "L": 0.3, "T": 0.15, "U": 0.1, "irregular": 0.2},
+    ),
+    "bedroom": (
+        0.2,
+        ("bedroom", "primary bedroom"),
+        (2.8, 5.2),
+        (2.8, 4.6),
+        {"rect": 0.6, "L": 0.3, "irregular": 0.1},
+    ),
+    "kitchen": (0.12, ("kitchen",), (2.5, 6.0), (2.5, 5.0), {"rect": 0.5, "L": 0.4, "U": 0.1}),
+    "hallway": (0.16, ("hallway", "entry", "foyer"), (0, 0), (0, 0), {}),
+    "garage": (0.08, ("garage",), (5.5, 10.0), (5.5, 9.0), {"rect": 0.8, "L": 0.2}),
+    "bathroom": (0.1, ("bathroom", "primary bathroom"), (1.6, 3.4), (1.8, 3.6), {"rect": 0.7, "L": 0.3}),
+    "other": (
+        0.1,
+        ("office", "den", "laundry", "bonus room"),
+        (2.2, 4.6),
+        (2.2, 4.2),
+        {"rect": 0.7, "L": 0.3},
+    ),
+}
+
+
+@dataclass(frozen=True)
+class Link:
+    """One doorway: feature ``feature_a`` of room ``a`` and ``feature_b`` of room ``b`` are the two faces
+    of the same door or opening, ``thickness`` (camera heights) apart."""
+
+    a: int
+    feature_a: int
+    b: int
+    feature_b: int
+    thickness: float
+
+
+@dataclass
+class Home:
+    """A main room (``rooms[0]``) and the spaces behind its doorways, in one floor frame, camera heights."""
+
+    rooms: list[Room]
+    links: list[Link] = field(default_factory=list)
+    kinds: list[str] = field(default_factory=list)  # per room: living, bedroom, ..., closet, hallway
+    camera_m: float = 1.5
+
+
+# --------------------------------------------------------------------------------------------------
+# Footprints (metres, axis-aligned)
+# --------------------------------------------------------------------------------------------------
+def _pick(rng: np.random.Generator, table: dict[str, float]) -> str:
+    keys = list(table)
+    p = np.array([table[k] for k in keys], dtype=np.float64)
+    return str(keys[int(rng.choice(len(keys), p=p / p.sum()))])
+
+
+def _ok(poly, min_part: float, max_vertices: int = 16) -> bool:
+    if not isinstance(poly, Polygon) or poly.is_empty or not poly.is_valid or len(poly.interiors):
+        return False
+    minx, miny, maxx, maxy = poly.bounds
+    if max(maxx - minx, maxy - miny) > MAX_EXTENT_M:
+        return False
+    core = poly.buffer(-min_part / 2 + 0.01)
+    if not isinstance(core, Polygon) or core.is_empty:
+        return False
+    verts = _vertices(poly)
+    if not 4 <= len(verts) <= max_vertices:
+        return False
+    _, vec = polygon_edges(verts)
+    return float(np.linalg.norm(vec, axis=1).min()) >= 0.3
+
+
+def _room_shape(rng: np.random.Generator, shape: str, w: float, d: float) -> Polygon:
+    poly: Polygon = shapely_box(0.0, 0.0, w, d)
+    if shape == "L":
+        poly = poly.difference(_corner_cut(rng, w, d))
+    elif shape == "T":
+        cw, cd = rng.uniform(0.2, 0.4) * w, rng.uniform(0.3, 0.6) * d
+        poly = poly.difference(shapely_box(-1, -1, cw, cd)).difference(
+            shapely_box(w - cw * rng.uniform(0.7, 1.3), -1, w + 1, cd)
+        )
+    elif shape == "U":
+        poly = poly.difference(_notch(rng, w, d))
+    elif shape == "irregular":
+        for _op in range(int(rng.integers(2, 4))):
+            op = rng.choice(["corner", "notch", "protrusion"])
+            if op == "corner":
+                poly = poly.difference(_corner_cut(rng, w, d))
+            elif op == "notch":
+                poly = poly.difference(_notch(rng, w, d))
+            else:
+                poly = poly.union(_protrusion(rng, w, d))
+    return poly
+
+
+def _corridor(rng: np.random.Generator) -> Polygon:
+    """A hallway: straight, L, T or U, 0.9 to 1.6 m wide, arms 2 to 9 m long."""
+    c = rng.uniform(0.9, 1.6)
+    shape = _pick(rng, {"I": 0.35, "L": 0.3, "T": 0.22, "U": 0.13})
+    l1, l2 = rng.uniform(3.0, 9.0), rng.uniform(2.0, 5.5)
+    poly = shapely_box(0.0, 0.0, l1, c)
+    if shape == "L":
+        poly = poly.union(shapely_box(0.0, 0.0, c, l2))
+    elif shape == "T":
+        x = rng.uniform(0.25, 0.75) * (l1 - c)
+        poly = poly.union(shapely_box(x, 0.0, x + c, l2))
+    elif shape == "U":
+        poly = poly.union(shapely_box(0.0, 0.0, c, l2)).union(shapely_box(l1 - c, 0.0, l1, l2))
+    return shapely.geometry.polygon.orient(poly.simplify(1e-6), 1.0)
+
+
+def main_footprint(rng: np.random.Generator) -> tuple[Polygon, str, str]:
+    """(footprint in metres, kind, label) of a home's main room; every part at least ~0.9 m wide."""
+    kinds = {k: v[0] for k, v in MAIN_KINDS.items()}
+    for _ in range(60):
+        kind = _pick(rng, kinds)
+        _, labels, wr, dr, shapes = MAIN_KINDS[kind]
+        label = str(labels[int(rng.integers(len(labels)))])
+        if kind == "hallway":
+            poly, min_part = _corridor(rng), 0.85
+        else:
+            w, d = rng.uniform(*wr), rng.uniform(*dr)
+            poly, min_part = _room_shape(rng, _pick(rng, shapes), w, d), 1.2
+        if _ok(poly, min_part):
+            return shapely.geometry.polygon.orient(poly.simplify(1e-6), 1.0), kind, label
+    return shapely_box(0.0, 0.0, 4.0, 3.5), "bedroom", "bedroom"
+
+
+# --------------------------------------------------------------------------------------------------
+# Neighbours behind doorways
+# --------------------------------------------------------------------------------------------------
+def _neighbour_extent(rng: np.random.Generator, kind: str, width: float) -> tuple[float, float, str]:
+    """(span along the wall, depth away from it, label) of a space behind a doorway ``width`` wide."""
+    if kind == "closet":
+        if rng.random() < 0.5:  # reach-in
+            return width + rng.uniform(0.0, 1.6), rng.uniform(0.55, 0.85), "closet"
+        return max(width + 0.2, rng.uniform(1.2, 2.6)), rng.uniform(1.1, 2.4), "closet"
+    if kind == "hallway":
+        if rng.random() < 0.55:  # along the wall
+            return width + rng.uniform(1.0, 7.0), rng.uniform(0.9, 1.6), "hallway"
+        return max(width + rng.uniform(0.0, 0.3), rng.uniform(0.9, 1.5)), rng.uniform(2.5, 7.0), "hallway"
+    label = str(rng.choice(["bedroom", "bathroom", "office", "kitchen", "dining room", "laundry"]))
+    return max(width + 0.4, rng.uniform(2.4, 5.5)), rng.uniform(2.4, 5.0), label
+
+
+def _edge_frame(verts: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Start, unit direction, outward normal (counter-clockwise polygon) and length of edge ``k``."""
+    starts, vec = polygon_edges(verts)
+    length = float(np.linalg.norm(vec[k]))
+    e = vec[k] / length
+    return starts[k], e, np.array([e[1], -e[0]]), length
+
+
+def _far_feature(verts: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> tuple[int, float, float] | None:
+    """The edge of ``verts`` carrying the segment p0-p1, and the segment's [w0, w1] along it."""
+    starts, vec = polygon_edges(verts)
+    for k in range(len(verts)):
+        length = float(np.linalg.norm(vec[k]))
+        e = vec[k] / length
+        n = np.array([-e[1], e[0]])
+        if abs((p0 - starts[k]) @ n) > 1e-6 or abs((p1 - starts[k]) @ n) > 1e-6:
+            continue
+        w = sorted([float((p0 - starts[k]) @ e), float((p1 - starts[k]) @ e)])
+        if w[0] >= -1e-6 and w[1] <= length + 1e-6:
+            return k, max(w[0], 0.0), min(w[1], length)
+    return None
+
+
+@dataclass
+class _Space:
+    """A space in metres while the home is built."""
+
+    verts: np.ndarray
+    kind: str
+    label: str
+    ceiling: float
+    features: list[WallFeature] = field(default_factory=list)
+
+    @property
+    def poly(self) -> Polygon:
+        return Polygon(self.verts)
+
+    def taken(self, k: int) -> list[tuple[float, float]]:
+        return [(f.w0, f.w1) for f in self.features if f.edge == k]
+
+
+def _decorate(rng: np.random.Generator, space: _Space, hallway: bool) -> None:
+    """Closed doors, windows and pictures on the free parts of a space's walls (metres, in place)."""
+    _, vec = polygon_edges(space.verts)
+    lengths = np.linalg.norm(vec, axis=1)
+    small = space.kind == "closet"
+    plan = (
+        ["door"] * int(rng.integers(1 if hallway else 0, 5 if hallway else 3))
+        + ["window"] * (0 if small or hallway else int(rng.integers(0, 4)))
+        + ["picture"] * int(rng.integers(0, 2 if small else 4))
+    )
+    for kind in plan:
+        width = {
+            "door": rng.uniform(0.7, 0.95),
+            "window": rng.uniform(0.6, 2.4),
+            "picture": rng.uniform(0.3, 1.1),
+        }[kind]
+        for _ in range(10):
+            k = int(rng.integers(len(lengths)))
+            if lengths[k] < width + 0.25:
+                continue
+            a = rng.uniform(0.1, lengths[k] - width - 0.1)
+            if not _free(space.taken(k), a, a + width, 0.12):
+                continue
+            if kind == "door":
+                z0, z1 = 0.0, min(rng.uniform(1.95, 2.15), space.ceiling - 0.1)
+            elif kind == "window":
+                z0 = rng.uniform(0.3, 1.1)
+                z1 = min(space.ceiling - 0.12, z0 + rng.uniform(0.8, 1.8))
+            else:
+                z0 = rng.uniform(1.1, 1.5)
+                z1 = min(space.ceiling - 0.2, z0 + rng.uniform(0.3, 0.9))
+            space.features.append(WallFeature(kind, k, float(a), float(a + width), float(z0), float(z1)))
+            break
+
+
+def _attach(
+    rng: np.random.Generator, spaces: list[_Space], links: list[tuple[int, int, int, int, float]]
+) -> None:
+    """Try to add one doorway on the main room's walls with a space behind it (metres, in place)."""
+    main = spaces[0]
+    _, vec = polygon_edges(main.verts)
+    lengths = np.linalg.norm(vec, axis=1)
+    is_door = rng.random() < 0.62
+    if is_door:
+        width = rng.uniform(0.7, 0.95)
+        kind = _pick(rng, {"closet": 0.38, "room": 0.34, "hallway": 0.28})
+    else:
+        width = rng.uniform(0.9, 3.2)
+        kind = _pick(rng, {"hallway": 0.4, "room": 0.6})
+    k = int(rng.integers(len(lengths)))
+    if lengths[k] < 1.0:
+        return
+    width = min(width, lengths[k] - 0.25)
+    if width < 0.65:
+        return
+    a = rng.uniform(0.1, lengths[k] - width - 0.1)
+    if not _free(main.taken(k), a, a + width, 0.15):
+        return
+    thickness = rng.uniform(0.08, 0.16)
+    span, depth, label = _neighbour_extent(rng, kind, width)
+    start, e, out, _ = _edge_frame(main.verts, k)
+    for shrink in (1.0, 0.6, 0.35):
+        sp = max(width + 0.1 if kind != "hallway" else width, span * shrink)
+        dp = max(0.55, depth * shrink)
+        u0 = a - rng.uniform(0.0, sp - width)
+        u1 = u0 + sp
+        corners = [
+            start + e * u + out * v
+            for u, v in ((u0, thickness), (u1, thickness), (u1, thickness + dp), (u0, thickness + dp))
+        ]
+        poly = shapely.geometry.polygon.orient(Polygon(corners), 1.0)
+        if poly.distance(main.poly) < thickness - 1e-6 or any(
+            poly.distance(s.poly) < 0.08 for s in spaces[1:]
+        ):
+            continue
+        if max(sp, dp) > MAX_EXTENT_M:
+            continue
+        verts = _vertices(poly)
+        p0 = start + e * a + out * thickness
+        p1 = start + e * (a + width) + out * thickness
+        far = _far_feature(verts, p0, p1)
+        if far is None:  # pragma: no cover - the near side of the rectangle carries the doorway
+            continue
+        ceiling = float(
+            np.clip(main.ceiling + (rng.uniform(-0.25, 0.25) if rng.random() < 0.3 else 0.0), 2.25, 3.3)
+        )
+        top = min(main.ceiling, ceiling)
+        if is_door:
+            z1 = min(rng.uniform(1.95, 2.15), top - 0.1)
+        else:
+            z1 = top if rng.random() < 0.35 else min(rng.uniform(2.0, 2.5), top - 0.05)
+        fkind = "door" if is_door else "opening"
+        main.features.append(WallFeature(fkind, k, float(a), float(a + width), 0.0, float(z1)))
+        space = _Space(verts, "closet" if kind == "closet" else kind, label, ceiling)
+        space.features.append(WallFeature(fkind, far[0], far[1], far[2], 0.0, float(z1)))
+        spaces.append(space)
+        links.append((0, len(main.features) - 1, len(spaces) - 1, 0, thickness))
+        return
+
+
+def _door_leaf(
+    rng: np.random.Generator, space: _Space, f: WallFeature, cams: np.ndarray, boxes: list[Box]
+) -> Box | None:
+    """An open door's leaf in ``space``: swung flat against the wall beside the doorway, or at 90 degrees."""
+    start, e, out, length = _edge_frame(space.verts, f.edge)
+    inward = -out
+    width = f.w1 - f.w0
+    half_t = 0.022
+    hinge_left = rng.random() < 0.5
+    if rng.random() < 0.5:  # flat against the wall, beside the doorway on the hinge side
+        c_along = f.w0 - width / 2 - 0.03 if hinge_left else f.w1 + width / 2 + 0.03
+        if not (0 < c_along - width / 2 and c_along + width / 2 < length):
+            return None
+        if not _free(
+            [(g.w0, g.w1) for g in space.features if g.edge == f.edge and g is not f and g.kind != "picture"],
+            c_along - width / 2,
+            c_along + width / 2,
+            0.02,
+        ):
+            return None
+        centre, axis = start + e * c_along + inward * (half_t + 0.03), e
+    else:  # at about 90 degrees, hinged at one side of the doorway
+        hinge = start + e * (f.w0 + half_t if hinge_left else f.w1 - half_t)
+        ang = math.radians(rng.uniform(-12, 12))
+        axis = inward * math.cos(ang) + e * math.sin(ang)
+        centre = hinge + axis * (width / 2 + 0.01)
+    leaf = Box(centre, axis, width / 2 - 0.01, half_t, f.z1 - 0.01, kind="leaf")
+    fp = Polygon(leaf.footprint())
+    if not space.poly.buffer(-1e-3).contains(fp):
+        return None
+    if any(fp.distance(Point(c)) < 0.3 for c in cams) or any(
+        fp.intersects(Polygon(b.footprint())) for b in boxes
+    ):
+        return None
+    return leaf
+
+
+def _free_standing(rng: np.random.Generator, space: _Space, cams: np.ndarray, boxes: list[Box]) -> list[Box]:
+    """0 to 3 boxes away from the walls (tables, beds, sofas, islands), clear of cameras and other boxes."""
+    if space.kind in ("closet", "hallway") or space.poly.area < 8.0:
+        return []
+    region = space.poly.buffer(-0.5)
+    if region.is_empty:
+        return []
+    out: list[Box] = []
+    taken = [Polygon(b.footprint()) for b in boxes]
+    n = int(rng.choice([0, 1, 2, 3], p=[0.3, 0.35, 0.2, 0.15]))
+    for centre in _sample_in(rng, region, 32)[: n * 4]:
+        if len(out) >= n:
+            break
+        ang = math.radians(
+            float(rng.choice([0.0, 90.0])) + (rng.uniform(-30, 30) if rng.random() < 0.3 else 0.0)
+        )
+        axis = np.array([math.cos(ang), math.sin(ang)])
+        bx = Box(
+            centre,
+            axis,
+            float(rng.uniform(0.25, 1.1)),
+            float(rng.uniform(0.2, 0.55)),
+            float(min(rng.uniform(0.35, 1.05), space.ceiling - 0.3)),
+        )
+        fp = Polygon(bx.footprint())
+        if not space.poly.contains(fp) or any(fp.distance(Point(c)) < 0.45 for c in cams):
+            continue
+        if any(fp.distance(q) < 0.3 for q in taken):
+            continue
+        taken.append(fp)
+        out.append(bx)
+    return out
+
+
+def random_home(rng: np.random.Generator) -> Home:
+    """A random home: the main room with 2 to 5 cameras, 1 to 4 doorways, spaces behind them (some with
+    cameras: closets, hallways, rooms), in the tour's floor frame and camera-height units."""
+    camera_m = float(rng.uniform(1.2, 1.7))
+    ceiling_m = float(rng.uniform(2.35, 3.2))
+    for _attempt in range(20):
+        footprint, kind, label = main_footprint(rng)
+        if kind == "garage":
+            ceiling = max(ceiling_m, float(rng.uniform(2.4, 3.2)))
+        else:
+            ceiling = ceiling_m
+        main = _Space(_vertices(footprint), kind, label, ceiling)
+        parts, cut = _split(rng, footprint) if kind in ("living", "garage") else ([footprint], None)
+        margin = 0.4 if kind != "hallway" else 0.3
+        main_cams = _place_cameras(rng, parts, footprint, int(rng.integers(2, 6)), margin)
+        if len(main_cams) >= 2:
+            break
+    else:  # pragma: no cover - a 4 x 3.5 m fallback always fits two cameras
+        raise RuntimeError("no main room with two cameras")
+    spaces = [main]
+    links: list[tuple[int, int, int, int, float]] = []
+    n_doorways = int(rng.choice([1, 2, 3, 4], p=[0.25, 0.35, 0.25, 0.15]))
+    for _ in range(n_doorways * 3):
+        if len(spaces) - 1 >= n_doorways:
+            break
+        _attach(rng, spaces, links)
+    for sp in spaces:
+        _decorate(rng, sp, sp.kind == "hallway")
+
+    # cameras: the main room's, and some of the spaces behind the doorways
+    cams_m: list[np.ndarray] = [main_cams]
+    for sp in spaces[1:]:
+        chance = {"closet": 0.7, "hallway": 0.6}.get(sp.kind, 0.5)
+        n = 0 if rng.random() > chance else (1 if sp.kind == "closet" else int(rng.integers(1, 4)))
+        minx, miny, maxx, maxy = sp.poly.bounds
+        m = min(0.4, 0.3 * min(maxx - minx, maxy - miny))
+        cams_m.append(_place_cameras(rng, [sp.poly], sp.poly, n, m) if n else np.zeros((0, 2)))
+
+    # furniture, door leaves, lamps, vents
+    boxes_m: list[list[Box]] = []
+    for sp, cams in zip(spaces, cams_m, strict=True):
+        feats = [f for f in sp.features if f.kind in ("door", "opening")]
+        bx = _place_boxes(rng, sp.verts, sp.poly, cams.reshape(-1, 2), feats, sp.ceiling)
+        if sp.kind not in ("closet", "hallway") and sp.poly.area > 12.0:  # more along the walls
+            more = _place_boxes(rng, sp.verts, sp.poly, cams.reshape(-1, 2), feats, sp.ceiling)
+            fps = [Polygon(b.footprint()) for b in bx]
+            bx += [b for b in more if not any(Polygon(b.footprint()).intersects(q) for q in fps)]
+        bx += _free_standing(rng, sp, cams.reshape(-1, 2), bx)
+        boxes_m.append(bx)
+    for a, fa, b, fb, _t in links:
+        f = spaces[a].features[fa]
+        if f.kind != "door" or rng.random() < 0.25:
+            continue
+        side, feat = (a, f) if rng.random() < 0.6 else (b, spaces[b].features[fb])
+        leaf = _door_leaf(rng, spaces[side], feat, cams_m[side].reshape(-1, 2), boxes_m[side])
+        if leaf is not None:
+            boxes_m[side].append(leaf)
+
+    # Place in the tour's floor frame: a share of homes turned to any angle, then scale to camera heights.
+    angle = float(rng.uniform(0.0, 360.0)) if rng.random() < 0.35 else float(rng.choice([0.0, 90.0]))
+    shift = rng.uniform(-3.0, 3.0, 2)
+    c, s = math.cos(math.radians(angle)), math.sin(math.radians(angle))
+    rot = np.array([[c, -s], [s, c]])
+    unit = 1.0 / camera_m
+
+    def place(p: np.ndarray) -> np.ndarray:
+        return (np.asarray(p, dtype=np.float64).reshape(-1, 2) @ rot.T + shift) / camera_m
+
+    rooms: list[Room] = []
+    for i, (sp, cams, bxs) in enumerate(zip(spaces, cams_m, boxes_m, strict=True)):
+        region = sp.poly.buffer(-0.5)
+        lamps = _sample_in(rng, region if not region.is_empty else sp.poly)[
+            : int(rng.integers(1, 3 if sp.kind == "closet" else 4))
+        ]
+        if len(lamps) == 0:
+            lamps = np.array([[sp.poly.centroid.x, sp.poly.centroid.y]])
+        vent_region = sp.poly.buffer(-0.3)
+        vents = (
+            _sample_in(rng, vent_region)[: int(rng.integers(0, 3))]
+            if sp.kind != "closet" and not vent_region.is_empty
+            else []
+        )
+        sp_parts = parts if i == 0 else [sp.poly]
+        cams = cams.reshape(-1, 2)
+        part_idx = np.array(
+            [int(np.argmax([p.buffer(1e-6).contains(Point(q)) for p in sp_parts])) for q in cams], dtype=int
+        )
+        rooms.append(
+            Room(
+                complete=place(sp.verts),
+                partials=[place(_vertices(p)) for p in sp_parts],
+                cut=None if (i or cut is None) else place(np.asarray(cut.coords)),
+                ceiling=sp.ceiling * unit,
+                camera_m=camera_m,
+                cameras=place(cams) if len(cams) else np.zeros((0, 2)),
+                yaws_deg=rng.uniform(0.0, 360.0, len(cams)),
+                camera_partial=part_idx,
+                features=[
+                    WallFeature(f.kind, f.edge, f.w0 * unit, f.w1 * unit, f.z0 * unit, f.z1 * unit)
+                    for f in sp.features
+                ],
+                boxes=[
+                    Box(
+                        place(b.centre)[0],
+                        rot @ b.axis,
+                        b.half_length * unit,
+                        b.half_depth * unit,
+                        b.height * unit,
+                        b.kind,
+                    )
+                    for b in bxs
+                ],
+                lamps=place(lamps),
+                vents=place(vents) if len(vents) else np.zeros((0, 2)),
+                axis_deg=angle,
+                label=sp.label,
+            )
+        )
+    return Home(
+        rooms=rooms,
+        links=[Link(a, fa, b, fb, t * unit) for a, fa, b, fb, t in links],
+        kinds=[sp.kind for sp in spaces],
+        camera_m=camera_m,
+    )

@@ -1,7 +1,31 @@
-"""Fusion: per-view layouts and their poses -> one floor plan in the first view's frame."""
+"""Fusion: per-view layouts and their poses -> one floor plan in the first view's frame.
+
+Each view's polygon is moved into view 0's frame and the union taken (:func:`clean_polygon`: its largest
+part, no holes, slivers or spikes). Two views' wall polygons never agree exactly (the poses and the walls
+carry errors), so their union has two nearly collinear edges along a wall and small jogs and notches
+where the views' corners differ. When the views' polygons are walls, :func:`straighten_polygon` turns the
+union back into one polygon of walls by the rules of the per-view wall fit (:mod:`gprcli.geometry.walls`):
+
+1. **Merging.** Neighbouring edges become one wall when they are nearly collinear: they go the same way,
+   the line through both moves neither by more than ``tolerance`` of the room's size at its ends (the wall
+   fit's merge rule), and the longer one's line passes that close to the shorter (two short edges at a
+   corner are not a chamfer); the best fitting merge first.
+2. **Small features.** Walls are removed, the least significant first, while removing one (or a run of up
+   to three: a jog is a step and a short wall, a notch three sides) changes the polygon by less than a
+   square of side ``min_feature`` of the room's size, or only by slivers narrower than ``min_width``
+   (:func:`gprcli.geometry.walls.small_feature_change`), and leaves it different from the union only by
+   such squares and slivers (so that removals one after another do not eat a large part of it); the
+   walls either side then meet at a corner.
+3. **Corners.** Every corner is the intersection of its two walls, where that lies within ``reach`` of
+   both walls' ends; otherwise the walls are joined by an edge between their ends.
+
+The raw outline (``LayoutConfig(polygon="raw")``) is left as the union gives it.
+"""
 
 from __future__ import annotations
 
+import logging
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -9,9 +33,12 @@ from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
 from gprcli.errors import GeometryError
-from gprcli.geometry.polygon import from_shapely, largest_polygon, to_shapely
+from gprcli.geometry.polygon import from_shapely, iou, largest_polygon, to_shapely
 from gprcli.geometry.pose import Pose
+from gprcli.geometry.walls import WallConfig, is_sliver, small_feature_change
 from gprcli.layout import Layout
+
+log = logging.getLogger(__name__)
 
 DEFAULT_CAMERA_HEIGHT_M = 1.6
 
@@ -55,6 +82,8 @@ def fuse(
     poses: list[Pose],
     names: list[str] | None = None,
     camera_height_m: float | None = None,
+    straighten: bool | None = None,
+    walls: WallConfig = WallConfig(),
 ) -> FloorPlan:
     """Fuse N >= 1 views: each view's polygon moved into view 0's frame, union, cleanup.
 
@@ -63,9 +92,14 @@ def fuse(
         poses: ``view0_from_view_i`` for each view (poses[0] is normally the identity).
         names: labels per view; default "view 0", "view 1", ...
         camera_height_m: metres per camera height if known (else the 1.6 m default, flagged unknown).
+        straighten: whether the union becomes one polygon of walls (:func:`straighten_polygon`); default:
+            when there are several views and any view's polygon is a wall fit (``Layout.walls``, the
+            "walls" layout), so that raw and Manhattan outlines fuse as they are and one view's walls stay
+            as its fit left them.
+        walls: the wall fit's settings, for ``straighten`` (the views' :attr:`LayoutConfig.walls`).
     Returns:
         The fused :class:`FloorPlan`: the largest connected part of the union, without holes, slivers
-        or spikes; height = mean of the views' heights.
+        or spikes, straightened into walls if asked; height = mean of the views' heights.
     Raises:
         GeometryError: no views, mismatched lengths, or the union is empty.
     """
@@ -77,6 +111,10 @@ def fuse(
     moved = [pose.apply(layout.polygon) for layout, pose in zip(layouts, poses, strict=True)]
     union = unary_union([to_shapely(p) for p in moved])
     polygon = clean_polygon(union)
+    if straighten is None:
+        straighten = len(layouts) > 1 and any(layout.walls is not None for layout in layouts)
+    if straighten:
+        polygon = straighten_polygon(polygon, walls)
     height = float(np.mean([layout.height for layout in layouts]))
     return FloorPlan(
         polygon=polygon,
@@ -105,3 +143,220 @@ def clean_polygon(geometry, sliver: float = 0.02) -> np.ndarray:
         poly = Polygon(opened.exterior)
     poly = poly.simplify(1e-3, preserve_topology=True)
     return from_shapely(largest_polygon(poly))
+
+
+def straighten_polygon(polygon: np.ndarray, config: WallConfig = WallConfig()) -> np.ndarray:
+    """A union of wall polygons -> one polygon of walls: one edge per wall, corners where walls meet.
+
+    Nearly collinear edges are merged and jogs, notches and slivers the size of noise removed, by the
+    per-view wall fit's rules and settings (the module's steps; lengths as fractions of the room's size,
+    the square root of its area). Genuine features stay: a reflex corner, a diagonal wall, an alcove
+    bigger than a square of side ``config.min_feature``.
+
+    Args:
+        polygon: (K, 2) a simple polygon (X, Z), either orientation, not closed (camera-height units).
+        config: the wall fit's settings (``tolerance``, ``reach``, ``min_feature``, ``min_width``,
+            ``min_iou``).
+    Returns:
+        (K', 2) the walls' corners, counter-clockwise; ``polygon`` itself (counter-clockwise)
+        where straightening would not give a simple polygon overlapping it by ``config.min_iou``.
+    Raises:
+        GeometryError: fewer than 3 vertices or no enclosed area.
+    """
+    original = to_shapely(polygon)
+    if original.is_empty or original.area <= 0:
+        raise GeometryError("the fused layout encloses no area")
+    size = math.sqrt(original.area)
+    vertices = from_shapely(original)
+    allowance, reach = config.tolerance * size, config.reach * size
+    nxt = np.roll(vertices, -1, axis=0)
+    walls = [_piece(p, q) for p, q in zip(vertices, nxt, strict=True) if np.linalg.norm(q - p) > 1e-12]
+    if len(walls) < 3:
+        return vertices
+    walls = _merge_collinear(walls, allowance, reach)
+    while len(walls) > 3:
+        removed = _remove_smallest(walls, original, allowance, reach, config.min_feature * size,
+                                   config.min_width * size)
+        if removed is None:
+            break
+        walls = _merge_collinear(removed, allowance, reach)
+    result = _outline(walls, reach).simplify(0.0)  # an edge between two collinear walls' ends is theirs
+    if not result.is_valid or result.area <= 0 or iou(result, original) < config.min_iou:
+        log.debug("straightening the fused outline failed; the union is kept")
+        return vertices
+    return from_shapely(result)
+
+
+@dataclass(frozen=True)
+class _Wall:
+    """A wall while straightening: the total-least-squares line through pieces (edges) of the outline.
+
+    ``moments`` are the pieces' length-weighted moments (length, x, z, xx, zz, xz), integrated along them;
+    ``first`` and ``last`` the start of the first piece and the end of the last, going round the outline;
+    ``heading`` the sum of the pieces' vectors (the way the outline goes along the wall).
+    """
+
+    moments: np.ndarray  # (6,)
+    first: np.ndarray  # (2,)
+    last: np.ndarray  # (2,)
+    ends: np.ndarray  # (M, 2) the pieces' ends
+    heading: np.ndarray  # (2,)
+    centre: np.ndarray  # (2,) on the line
+    tangent: np.ndarray  # (2,) unit, along ``heading``
+    residual: float  # RMS distance of the pieces to the line
+
+    @property
+    def normal(self) -> np.ndarray:
+        return np.array([-self.tangent[1], self.tangent[0]])
+
+    @property
+    def length(self) -> float:
+        """Total length of the pieces."""
+        return float(self.moments[0])
+
+
+def _wall(moments: np.ndarray, first: np.ndarray, last: np.ndarray, ends: np.ndarray, heading: np.ndarray) -> _Wall:
+    length = moments[0]
+    centre = moments[1:3] / length
+    xx = moments[3] / length - centre[0] ** 2
+    zz = moments[4] / length - centre[1] ** 2
+    xz = moments[5] / length - centre[0] * centre[1]
+    values, vectors = np.linalg.eigh(np.array([[xx, xz], [xz, zz]]))
+    tangent = vectors[:, 1] if vectors[:, 1] @ heading >= 0 else -vectors[:, 1]
+    return _Wall(moments, first, last, ends, heading, centre, tangent, float(np.sqrt(max(values[0], 0.0))))
+
+
+def _piece(p: np.ndarray, q: np.ndarray) -> _Wall:
+    """The wall of one edge p -> q."""
+    length = float(np.linalg.norm(q - p))
+    m, d = 0.5 * (p + q), q - p
+    moments = length * np.array([1.0, m[0], m[1], m[0] ** 2 + d[0] ** 2 / 12, m[1] ** 2 + d[1] ** 2 / 12,
+                                 m[0] * m[1] + d[0] * d[1] / 12])
+    return _wall(moments, p, q, np.stack([p, q]), d)
+
+
+def _merge(a: _Wall, b: _Wall) -> _Wall:
+    """Wall ``a`` and the next wall ``b`` as one line."""
+    return _wall(a.moments + b.moments, a.first, b.last, np.concatenate([a.ends, b.ends]), a.heading + b.heading)
+
+
+def _moves_within(old: _Wall, centre: np.ndarray, normal: np.ndarray, allowance: float) -> bool:
+    """Whether the line through ``centre`` with unit ``normal`` passes within ``allowance`` of ``old``'s
+    line at both ends of ``old``'s pieces (the wall fit's merge rule)."""
+    s = (old.ends - old.centre) @ old.tangent
+    ends = old.centre + np.array([s.min(), s.max()])[:, None] * old.tangent
+    return bool((np.abs((ends - centre) @ normal) <= allowance).all())
+
+
+def _mergeable(a: _Wall, b: _Wall, allowance: float) -> _Wall | None:
+    """``a`` and the next wall ``b`` as one wall, if they are nearly collinear: going the same way (not a
+    spike's two sides), the line through both moving neither beyond ``allowance`` (the wall fit's rule),
+    and the longer's own line passing within ``allowance`` of the shorter (so that two short walls at a
+    corner do not become a chamfer)."""
+    if a.heading @ b.heading <= 0:
+        return None
+    merged = _merge(a, b)
+    longer, shorter = (a, b) if a.length >= b.length else (b, a)
+    if (_moves_within(a, merged.centre, merged.normal, allowance)
+            and _moves_within(b, merged.centre, merged.normal, allowance)
+            and _moves_within(shorter, longer.centre, longer.normal, allowance)):
+        return merged
+    return None
+
+
+def _junction(a: _Wall, b: _Wall, reach: float) -> list[np.ndarray]:
+    """Where wall ``a`` hands over to the next wall ``b``: [their intersection] where that lies within
+    ``reach`` of the end of the one and the start of the other, else [end of a, start of b] (an edge
+    between them)."""
+    det = a.tangent[0] * b.tangent[1] - a.tangent[1] * b.tangent[0]
+    if abs(det) > 1e-9:
+        rel = b.centre - a.centre
+        corner = a.centre + (rel[0] * b.tangent[1] - rel[1] * b.tangent[0]) / det * a.tangent
+        if max(np.linalg.norm(corner - a.last), np.linalg.norm(corner - b.first)) <= reach:
+            return [corner]
+    return [a.centre + ((a.last - a.centre) @ a.tangent) * a.tangent,
+            b.centre + ((b.first - b.centre) @ b.tangent) * b.tangent]
+
+
+def _outline(walls: list[_Wall], reach: float) -> Polygon:
+    """The polygon of walls in order, corners at their junctions (:func:`_junction`)."""
+    vertices = np.array([v for k in range(len(walls)) for v in _junction(walls[k - 1], walls[k], reach)])
+    keep = np.linalg.norm(vertices - np.roll(vertices, 1, axis=0), axis=1) > 1e-9
+    return Polygon(vertices[keep]) if keep.sum() >= 3 else Polygon()
+
+
+def _prune(walls: list[_Wall], reach: float) -> list[_Wall]:
+    """The walls less those left without an edge (their neighbours meet where they would)."""
+    while len(walls) > 3:
+        junctions = [_junction(walls[k - 1], walls[k], reach) for k in range(len(walls))]
+        lengths = [np.linalg.norm(junctions[(k + 1) % len(walls)][0] - junctions[k][-1]) for k in range(len(walls))]
+        k = int(np.argmin(lengths))
+        if lengths[k] > 1e-9:
+            break
+        walls = walls[:k] + walls[k + 1 :]
+    return walls
+
+
+def _simple(poly: Polygon) -> bool:
+    return not poly.is_empty and poly.is_valid and poly.area > 0
+
+
+def _merge_collinear(walls: list[_Wall], allowance: float, reach: float) -> list[_Wall]:
+    """Merge neighbouring walls while they are nearly collinear (:func:`_mergeable`), the merge whose line
+    fits best first, as long as the outline stays simple."""
+    while len(walls) > 3:
+        candidates = []
+        for k in range(len(walls)):
+            merged = _mergeable(walls[k], walls[(k + 1) % len(walls)], allowance)
+            if merged is not None:
+                candidates.append((merged.residual, k, merged))
+        for _, k, merged in sorted(candidates, key=lambda c: c[:2]):
+            trial = _replace_pair(walls, k, merged)
+            if _simple(_outline(trial, reach)):
+                walls = trial
+                break
+        else:
+            return walls
+    return walls
+
+
+def _replace_pair(walls: list[_Wall], k: int, merged: _Wall) -> list[_Wall]:
+    """Walls k and k + 1 (cyclically) replaced by ``merged``."""
+    if k + 1 < len(walls):
+        return walls[:k] + [merged] + walls[k + 2 :]
+    return [merged] + walls[1:-1]
+
+
+def _remove_smallest(walls: list[_Wall], original: Polygon, allowance: float, reach: float, feature: float,
+                     width: float) -> list[_Wall] | None:
+    """The walls less the run of one to three walls whose removal takes corners off the outline and
+    changes it least, by less than a ``feature`` square or only by slivers narrower than ``width``
+    (:func:`~gprcli.geometry.walls.small_feature_change`), with every piece by which the result differs
+    from the ``original`` outline such a square or sliver too; the walls either side then meet (one wall
+    if they are collinear within ``allowance``). None if no run qualifies."""
+    poly = _outline(walls, reach)
+    count = len(poly.exterior.coords) - 1
+    best = None
+    n = len(walls)
+    for k in range(n):
+        ring = walls[k:] + walls[:k]  # ring[0] is the wall before the run
+        for run in range(1, min(3, n - 3) + 1):
+            before, after = ring[0], ring[run + 1]
+            merged = _mergeable(before, after, allowance)
+            trial = [before] + ring[run + 1 :] if merged is None else [merged] + ring[run + 2 :]
+            if len(trial) < 3:
+                continue
+            trial = _prune(trial, reach)
+            trial_poly = _outline(trial, reach)
+            if not _simple(trial_poly) or len(trial_poly.exterior.coords) - 1 >= count:
+                continue
+            change = small_feature_change(poly, trial_poly, feature, width)
+            if change is None:
+                continue
+            # Measured from the union too, so that removals one after another do not eat a large part.
+            drift = original.symmetric_difference(trial_poly)
+            if not all(g.area < feature**2 or is_sliver(g, width) for g in getattr(drift, "geoms", [drift])):
+                continue
+            if best is None or change < best[0]:
+                best = (change, trial)
+    return None if best is None else best[1]

@@ -428,9 +428,14 @@ def small_feature_change(before: Polygon, after: Polygon, feature: float, width:
     """
     difference = before.symmetric_difference(after)
     change = float(difference.area)
-    pieces = getattr(difference, "geoms", [difference])
-    thin = all(2.0 * g.area < width * g.length for g in pieces)  # each piece's mean width
+    thin = all(is_sliver(g, width) for g in getattr(difference, "geoms", [difference]))
     return change if change < feature**2 or thin else None
+
+
+def is_sliver(piece, width: float) -> bool:
+    """Whether a shapely polygon is narrower than ``width`` on average: twice its area over its perimeter
+    (the width of a long strip, a quarter of a long triangle's height)."""
+    return 2.0 * piece.area < width * piece.length
 
 
 def _remove_small_features(lines: list[_Line], scene: _Scene, feature: float, width: float,

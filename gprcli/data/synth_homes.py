@@ -26,15 +26,13 @@ from gprcli.data.synth_rooms import (
     Box,
     Room,
     WallFeature,
-    _corner_cut,
     _free,
-    _notch,
     _place_boxes,
     _place_cameras,
-    _protrusion,
     _sample_in,
     _split,
     _vertices,
+    footprint_shape,
 )
 from gprcli.geometry.polygon import polygon_edges
 
@@ -117,29 +115,6 @@ def _ok(poly, min_part: float, max_vertices: int = 16) -> bool:
     return float(np.linalg.norm(vec, axis=1).min()) >= 0.3
 
 
-def _room_shape(rng: np.random.Generator, shape: str, w: float, d: float) -> Polygon:
-    poly: Polygon = shapely_box(0.0, 0.0, w, d)
-    if shape == "L":
-        poly = poly.difference(_corner_cut(rng, w, d))
-    elif shape == "T":
-        cw, cd = rng.uniform(0.2, 0.4) * w, rng.uniform(0.3, 0.6) * d
-        poly = poly.difference(shapely_box(-1, -1, cw, cd)).difference(
-            shapely_box(w - cw * rng.uniform(0.7, 1.3), -1, w + 1, cd)
-        )
-    elif shape == "U":
-        poly = poly.difference(_notch(rng, w, d))
-    elif shape == "irregular":
-        for _op in range(int(rng.integers(2, 4))):
-            op = rng.choice(["corner", "notch", "protrusion"])
-            if op == "corner":
-                poly = poly.difference(_corner_cut(rng, w, d))
-            elif op == "notch":
-                poly = poly.difference(_notch(rng, w, d))
-            else:
-                poly = poly.union(_protrusion(rng, w, d))
-    return poly
-
-
 def _corridor(rng: np.random.Generator) -> Polygon:
     """A hallway: straight, L, T or U, 0.9 to 1.6 m wide, arms 2 to 9 m long."""
     c = rng.uniform(0.9, 1.6)
@@ -167,7 +142,7 @@ def main_footprint(rng: np.random.Generator) -> tuple[Polygon, str, str]:
             poly, min_part = _corridor(rng), 0.85
         else:
             w, d = rng.uniform(*wr), rng.uniform(*dr)
-            poly, min_part = _room_shape(rng, _pick(rng, shapes), w, d), 1.2
+            poly, min_part = footprint_shape(rng, _pick(rng, shapes), w, d, irregular_ops=4), 1.2
         if _ok(poly, min_part):
             return shapely.geometry.polygon.orient(poly.simplify(1e-6), 1.0), kind, label
     return shapely_box(0.0, 0.0, 4.0, 3.5), "bedroom", "bedroom"

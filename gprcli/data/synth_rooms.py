@@ -137,6 +137,37 @@ def _protrusion(rng: np.random.Generator, w: float, d: float) -> Polygon:
     return shapely_box(a, b0, a + pw, b1) if horizontal else shapely_box(b0, a, b1, a + pw)
 
 
+def footprint_shape(rng: np.random.Generator, kind: str, w: float, d: float, irregular_ops: int = 5) -> Polygon:
+    """A w x d rectangle at the origin cut into ``kind``: rect, L, T, U, Z, or irregular (2 to
+    ``irregular_ops - 1`` random corner cuts, notches and protrusions). May be invalid or not simple: the
+    callers check."""
+    poly: Polygon = shapely_box(0.0, 0.0, w, d)
+    if kind == "L":
+        poly = poly.difference(_corner_cut(rng, w, d))
+    elif kind == "T":
+        cw, cd = rng.uniform(0.2, 0.4) * w, rng.uniform(0.3, 0.6) * d
+        poly = poly.difference(shapely_box(-1, -1, cw, cd)).difference(
+            shapely_box(w - cw * rng.uniform(0.7, 1.3), -1, w + 1, cd)
+        )
+    elif kind == "U":
+        poly = poly.difference(_notch(rng, w, d))
+    elif kind == "Z":
+        cw, cd = rng.uniform(0.25, 0.5) * w, rng.uniform(0.25, 0.5) * d
+        poly = poly.difference(shapely_box(-1, -1, cw, cd)).difference(
+            shapely_box(w - cw, d - cd, w + 1, d + 1)
+        )
+    elif kind == "irregular":
+        for _op in range(int(rng.integers(2, irregular_ops))):
+            op = rng.choice(["corner", "notch", "protrusion"])
+            if op == "corner":
+                poly = poly.difference(_corner_cut(rng, w, d))
+            elif op == "notch":
+                poly = poly.difference(_notch(rng, w, d))
+            else:
+                poly = poly.union(_protrusion(rng, w, d))
+    return poly
+
+
 def random_footprint(rng: np.random.Generator) -> tuple[Polygon, str]:
     """A random room footprint in metres (rectangle, L, T, U, Z or irregular), axis-aligned at the origin.
 
@@ -146,30 +177,7 @@ def random_footprint(rng: np.random.Generator) -> tuple[Polygon, str]:
     for _ in range(100):
         kind = str(rng.choice(["rect", "L", "T", "U", "Z", "irregular"], p=[0.3, 0.2, 0.1, 0.1, 0.1, 0.2]))
         w, d = rng.uniform(2.0, 8.0), rng.uniform(2.0, 7.0)
-        poly: Polygon = shapely_box(0.0, 0.0, w, d)
-        if kind == "L":
-            poly = poly.difference(_corner_cut(rng, w, d))
-        elif kind == "T":
-            cw, cd = rng.uniform(0.2, 0.4) * w, rng.uniform(0.3, 0.6) * d
-            poly = poly.difference(shapely_box(-1, -1, cw, cd)).difference(
-                shapely_box(w - cw * rng.uniform(0.7, 1.3), -1, w + 1, cd)
-            )
-        elif kind == "U":
-            poly = poly.difference(_notch(rng, w, d))
-        elif kind == "Z":
-            cw, cd = rng.uniform(0.25, 0.5) * w, rng.uniform(0.25, 0.5) * d
-            poly = poly.difference(shapely_box(-1, -1, cw, cd)).difference(
-                shapely_box(w - cw, d - cd, w + 1, d + 1)
-            )
-        elif kind == "irregular":
-            for _op in range(int(rng.integers(2, 5))):
-                op = rng.choice(["corner", "notch", "protrusion"])
-                if op == "corner":
-                    poly = poly.difference(_corner_cut(rng, w, d))
-                elif op == "notch":
-                    poly = poly.difference(_notch(rng, w, d))
-                else:
-                    poly = poly.union(_protrusion(rng, w, d))
+        poly = footprint_shape(rng, kind, w, d)
         if rng.random() < 0.12:  # one 45-degree chamfered corner
             verts = _vertices(poly) if isinstance(poly, Polygon) else None
             if verts is not None:

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from shapely.geometry import Polygon
+from shapely.geometry import LinearRing, Polygon
 
 from gprcli.atomic import write_bytes
 from gprcli.errors import InputError
@@ -169,10 +169,12 @@ def plan_image(plan: FloorPlan, size: int = 1000) -> np.ndarray:
 def _draw_wall_lengths(img: np.ndarray, plan: FloorPlan, sheet, k: float, origin: np.ndarray,
                        scale: float) -> None:
     """Each wall's length along it, outside the room, longest walls first; a label that is longer than
-    its wall, leaves the picture or would cover a label already drawn is left out (the SVG has them all).
+    its wall, leaves the picture, would cover a label already drawn or crosses a wall (another part of a
+    room that turns back on itself) is left out (the SVG has them all).
     """
     walls = plan_walls(plan)
     gap = (0.35 * sheet.font + sheet.stroke) * k  # pixels between the wall's centre line and the label
+    outline = LinearRing((to_sheet(np.asarray(walls.start)) - origin) * k)
     taken: list[Polygon] = []
     frame = Polygon([(0, 0), (img.shape[1], 0), (img.shape[1], img.shape[0]), (0, img.shape[0])])
     for i in np.argsort(-walls.length, kind="stable"):
@@ -184,7 +186,7 @@ def _draw_wall_lengths(img: np.ndarray, plan: FloorPlan, sheet, k: float, origin
         out = to_sheet(walls.normal[i])
         centre = (to_sheet(walls.midpoint[i]) - origin) * k + out * (gap + 0.5 * (h + base))
         box = Polygon(_rotated_text_corners(centre, (w + 4, h + base + 4), angle))
-        if not frame.contains(box) or any(box.intersects(t) for t in taken):
+        if not frame.contains(box) or box.intersects(outline) or any(box.intersects(t) for t in taken):
             continue
         taken.append(box)
         _draw_rotated_text(img, label, centre, angle, (0, 0, 0), scale)

@@ -42,7 +42,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    from gprcli.boundary import refine_floor
+    from gprcli.boundary import refine_boundaries
     from gprcli.export import write_all
     from gprcli.fusion import fuse
     from gprcli.geometry.pose import Pose
@@ -71,7 +71,7 @@ def main() -> None:
     rows.append(("wall directions (both images)", t))
     t, pred = timed(lambda: estimator.predict(ia, ib), args.repeat)
     rows.append(("network forward", t))
-    t, pred = timed(lambda: refine_floor(pred, fa, fb), args.repeat)
+    t, pred = timed(lambda: refine_boundaries(pred, fa, fb), args.repeat)
     rows.append(("floor boundaries on image edges", t))
     t, (la, lb) = timed(lambda: layouts_from_prediction(pred, estimator.layout_config, frames), args.repeat)
     rows.append(("layouts from boundaries", t))

@@ -30,7 +30,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    from gprcli.boundary import refine_floor
+    from gprcli.boundary import refine_boundaries
     from gprcli.data.zind import find_pairs, load_root
     from gprcli.evaluate import score_pair
     from gprcli.layout import LayoutConfig
@@ -60,7 +60,7 @@ def main() -> None:
         rows["+ rotation snap"].append(score_pair(pair, dataclasses.replace(network, registration=reg), 0.0))
         reg, _ = refine_with_images(network, frames, *full)
         rows["+ SIFT direction"].append(score_pair(pair, dataclasses.replace(network, registration=reg), 0.0))
-        refined = estimate_refined(prediction, refine_floor(prediction, *full), default)
+        refined = estimate_refined(prediction, refine_boundaries(prediction, *full), default)
         if refined.registration.ok:
             reg, _ = refine_with_images(refined, frames, *full)
             refined = dataclasses.replace(refined, registration=reg)

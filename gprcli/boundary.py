@@ -1,4 +1,4 @@
-"""The network's floor boundary moved onto the image's own wall-floor edge.
+"""The network's boundaries moved onto the image's own edges: the floor's first, then both together.
 
 The network places boundaries from 16 x 8 tokens (512 x 256 input): its floor boundary is about right
 everywhere but smooth, a few pixels off along walls and rounded at corners and occlusions, where the
@@ -25,9 +25,23 @@ on real ZInD views it pins in a median of 11% of the columns (83% of the views o
 window there gains what a wider window everywhere gains (``python bench/boundary.py``, figures in
 ``docs/model_card.md``).
 
-Only the floor boundary is refined. The ceiling's edge can be found the same way, but layouts from both
-refined boundaries were worse than from the refined floor alone, on the synthetic validation views and
-more so on the real ZInD views (``python bench/boundary.py``, figures in ``docs/model_card.md``).
+The depth is then searched once more on both boundaries at once (:func:`refine_depth`). A wall's floor
+and ceiling edges lie at one depth: the floor's row at plane distance 1, the ceiling's at the room's height
+less 1. The height is first read from the image (:func:`room_height`): the one whose ceiling edge lies
+above the refined floor in the most columns. Then per column a log depth is chosen for both edges together,
+the floor's edge leading and the two edges' agreement (a geometric mean) deciding between the floor's
+candidates: a rug, a change of flooring or a skirting board has a floor edge and no ceiling edge above it, a
+window's or a door's top a ceiling-like edge and no floor edge at the height ratio, a wall both. The window
+starts at +-``depth_search`` in log depth and widens (``widen``, at most ``depth_widenings`` times) while
+the path presses against its edge in more than ``depth_saturated`` of the columns; the prior's scale stops
+growing after the first widening, so a depth far from the network's needs strong evidence. On the real
+ZInD views the network is often far off (a garage's far walls came out at half their distance); on its
+synthetic rooms it is not, and a wide window from the start lost IoU there.
+
+Measured (``python bench/boundary.py``, ``python bench/walls.py``; figures in ``docs/model_card.md``): the
+joint search beat the floor's edge alone on the synthetic validation views and more so on the real ones.
+Refining the ceiling's edge on its own, as the floor's, and averaging the two depths was worse than the
+floor alone (session 4): a lone ceiling edge is often faint (white on white) and has no partner to confirm it.
 """
 
 from __future__ import annotations
@@ -48,7 +62,8 @@ REFERENCE_HEIGHT = 512  # image rows for which the pixel settings below are stat
 
 @dataclass(frozen=True)
 class BoundaryConfig:
-    """Settings of the floor-boundary refinement, in pixels of a ``REFERENCE_HEIGHT``-row image.
+    """Settings of the boundary refinement, in pixels of a ``REFERENCE_HEIGHT``-row image (the floor's edge
+    search) and in log depth (the joint search).
 
     Chosen on the 200 synthetic validation views (seed 8000): changing one setting at a time (search 10 or
     24, prior 0.1 or 1, smooth 0.02 or 0.1, jump 2 or 8, blur 0.5 or 2) gave a per-view 2D IoU between
@@ -67,6 +82,19 @@ class BoundaryConfig:
             the plans, whose narrow spikes it removes (``docs/img/reconstruct_pair1.jpg``).
         saturated: the share of columns whose offset reaches within 2 pixels of ``search`` above which the
             search is repeated with a window ``widen`` times as wide (the module docstring); ``widen`` 1: never.
+        joint: search the depth on the floor's and the ceiling's edges together (:func:`refine_depth`);
+            off: the refined floor's depth and the network's height, as in session 6.
+        depth_search: half-width of the joint search in log depth (0.3: 35% nearer or farther).
+        depth_step: its step in log depth (1.5%, about a pixel at 1 camera height of distance).
+        height_search: how far (log of the ceiling's distance above the camera) :func:`room_height` looks
+            from the network's height.
+        depth_saturated, depth_widenings: the joint search widens by ``widen`` while more than this share of
+            its columns reach within 2 steps of its edge, at most this many times. On the synthetic
+            validation views 0.05, 0.02 and 0 gave per-view IoU 0.885, 0.881 and 0.878 (50 pairs), on the
+            real views of the sample 0.594, 0.670, 0.670 (one widening); a second widening brought the
+            garage (pano_33) from 0.41 to 0.83; a third changed nothing.
+
+        The prior, smoothness, jump and median are the floor search's, per ``depth_step`` in place of a pixel.
     """
 
     search: float = 16.0
@@ -77,6 +105,12 @@ class BoundaryConfig:
     median: int = 7
     saturated: float = 0.05
     widen: float = 2.0
+    joint: bool = True
+    depth_search: float = 0.3
+    depth_step: float = 0.015
+    height_search: float = 0.4
+    depth_saturated: float = 0.02
+    depth_widenings: int = 2
 
 
 def edge_gradients(image: np.ndarray, config: BoundaryConfig = BoundaryConfig()) -> tuple[np.ndarray, np.ndarray]:
@@ -103,18 +137,29 @@ def edge_strength(v: np.ndarray, gradients: tuple[np.ndarray, np.ndarray], offse
         gradients: :func:`edge_gradients` of the panorama.
         offsets: integer row offsets to evaluate.
     """
+    rows = _rows(np.asarray(v, dtype=np.float64), gradients[1].shape[0])
+    return _strength_at_rows(rows[:, None] + offsets[None, :], rows, gradients)
+
+
+def _rows(v: np.ndarray, h: int) -> np.ndarray:
+    """Image rows (float) of boundary v in an image of h rows."""
+    return (v + 1.0) / 2.0 * h - 0.5
+
+
+def _strength_at_rows(rows: np.ndarray, reference: np.ndarray, gradients: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """(N, S) colour-edge strength at rows (N, S) of N equally spaced query columns, across the direction
+    normal to the curve through ``reference`` (N,) rows (its slope, cyclic in u), averaged over the image
+    columns of each query column."""
     gx, gy = gradients
     h, w = gy.shape[:2]
-    n = len(v)
-    rows = (np.asarray(v, dtype=np.float64) + 1.0) / 2.0 * h - 0.5
-    # The boundary's normal in the image, from its slope (rows per image column), cyclic in u.
-    slope = (np.roll(rows, -1) - np.roll(rows, 1)) / (2.0 * w / n)
+    n = len(reference)
+    slope = (np.roll(reference, -1) - np.roll(reference, 1)) / (2.0 * w / n)  # rows per image column
     norm = np.hypot(slope, 1.0)
     nx, ny = (-slope / norm)[:, None, None], (1.0 / norm)[:, None, None]
-    r = np.clip(np.rint(rows[:, None] + offsets[None, :]).astype(int), 0, h - 1)
+    r = np.clip(np.rint(rows).astype(int), 0, h - 1)
     first = (np.arange(n) * w) // n
     span = max(w // n, 1)
-    strength = np.zeros((n, len(offsets)))
+    strength = np.zeros(rows.shape)
     for j in range(span):  # every image column of the query column
         c = np.minimum(first + j, w - 1)[:, None]
         strength += np.linalg.norm(gx[r, c] * nx + gy[r, c] * ny, axis=-1)
@@ -189,26 +234,97 @@ def _boundary_shift(v: np.ndarray, gradients: tuple[np.ndarray, np.ndarray], sea
     return shift, float(np.mean(np.abs(shift) >= radius - 2.0 * scale))
 
 
-def refine_floor(
+def room_height(floor_v: np.ndarray, ceiling_v: np.ndarray, height: float, gradients: tuple[np.ndarray, np.ndarray],
+                config: BoundaryConfig = BoundaryConfig()) -> float:
+    """The floor-to-ceiling height (camera heights) at which the ceiling's edge lies straight above the
+    floor boundary ``floor_v`` (N,) in the most columns.
+
+    Each candidate height within ``height_search`` (log of the ceiling's distance above the camera) of the
+    network's ``height`` puts a ceiling boundary above the floor's points; the candidate whose ceiling
+    boundary has the largest median edge strength over the columns wins. The median, not the sum: a few
+    strong horizontal edges (the tops of doors and windows, about 1.4 camera heights up) must not
+    outvote the ceiling's own edge, faint but present in most columns. ``ceiling_v`` (N,), the network's
+    ceiling boundary, gives the edge's direction.
+    """
+    h = gradients[1].shape[0]
+    depth = boundary_v_to_depth(floor_v, 1.0)
+    steps = np.arange(-round(config.height_search / 0.01), round(config.height_search / 0.01) + 1) * 0.01
+    heights = 1.0 + (height - 1.0) * np.exp(steps)
+    ceiling = depth_to_boundary_v(depth[:, None], heights[None, :] - 1.0, floor=False)
+    strength = _strength_at_rows(_rows(ceiling, h), _rows(np.asarray(ceiling_v, dtype=np.float64), h), gradients)
+    strength = strength / (np.percentile(strength, 95) + 1e-6)
+    return float(heights[int(np.argmax(np.median(strength, axis=0)))])
+
+
+def refine_depth(ceiling_v: np.ndarray, floor_v: np.ndarray, gradients: tuple[np.ndarray, np.ndarray],
+                 config: BoundaryConfig = BoundaryConfig()) -> tuple[np.ndarray, float]:
+    """One view's horizon depth (N,) and height, from the network's boundaries (N,) and the image's edges.
+
+    1. The floor boundary is refined on its own (:func:`refine_boundary`), and the room's height is where
+       the ceiling's edge lies above it (:func:`room_height`).
+    2. The depth is searched once more, on both edges at once (``joint``): per column, log depths within
+       ``depth_search`` of the network's depth, in steps of ``depth_step``; a depth scores the floor's edge
+       strength at its floor row plus the geometric mean of the floor's and the ceiling's edge strengths at
+       its two rows (each normalised by its 95th percentile over the band); a cyclic dynamic programme with
+       the same prior, smoothness and running median as :func:`refine_boundary` (the smoothness per
+       ``depth_step``) picks one depth per column. The floor leads; the geometric mean rewards a depth only
+       where both edges agree, which a rug, a change of flooring or a skirting board (floor only) and a
+       window's or a door's top (one edge, at the wrong height ratio) do not.
+
+    Without ``joint`` the depth is the refined floor's and the height the network's (session 6).
+    """
+    depth_network, height_network = horizon_depth_from_boundaries(ceiling_v, floor_v)
+    floor = refine_boundary(floor_v, gradients, config)
+    if not config.joint:
+        return boundary_v_to_depth(floor, 1.0), height_network
+    height = room_height(floor, ceiling_v, height_network, gradients, config)
+    search = config.depth_search
+    log_offset, pinned = _depth_path(depth_network, height, ceiling_v, floor_v, gradients, search, config)
+    for _ in range(config.depth_widenings):
+        if not (pinned > config.depth_saturated and config.widen > 1.0):
+            break
+        search *= config.widen
+        log_offset, pinned = _depth_path(depth_network, height, ceiling_v, floor_v, gradients, search, config)
+    return depth_network * np.exp(log_offset), height
+
+
+def _depth_path(depth: np.ndarray, height: float, ceiling_v: np.ndarray, floor_v: np.ndarray,
+                gradients: tuple[np.ndarray, np.ndarray], search: float, config: BoundaryConfig) -> tuple[np.ndarray, float]:
+    """The chosen log-depth offsets (N,) from ``depth`` within +-``search`` (:func:`refine_depth`), and the
+    share of columns whose offset reaches within 2 steps of the search's edge."""
+    h = gradients[1].shape[0]
+    radius = max(int(round(search / config.depth_step)), 1)
+    offsets = np.arange(-radius, radius + 1) * config.depth_step
+    candidates = depth[:, None] * np.exp(offsets)[None, :]
+    floor_rows = _rows(depth_to_boundary_v(candidates, 1.0), h)
+    ceiling_rows = _rows(depth_to_boundary_v(candidates, height - 1.0, floor=False), h)
+    on_floor = _strength_at_rows(floor_rows, _rows(np.asarray(floor_v, dtype=np.float64), h), gradients)
+    on_ceiling = _strength_at_rows(ceiling_rows, _rows(np.asarray(ceiling_v, dtype=np.float64), h), gradients)
+    on_floor = on_floor / (np.percentile(on_floor, 95) + 1e-6)
+    on_ceiling = on_ceiling / (np.percentile(on_ceiling, 95) + 1e-6)
+    evidence = 0.5 * (on_floor + np.sqrt(on_floor * on_ceiling))
+    steps = np.arange(len(offsets))
+    prior_radius = min(search, config.depth_search * max(config.widen, 1.0))
+    unary = -evidence + config.prior * (offsets[None, :] / prior_radius) ** 2
+    pairwise = config.smooth * np.minimum(np.abs(steps[:, None] - steps[None, :]), config.jump)
+    k = _cyclic_viterbi(unary, pairwise, wrap=32)
+    log_offset = _cyclic_median(offsets[k].astype(np.float64), config.median * len(k) / 256)
+    return log_offset, float(np.mean(np.abs(log_offset) >= (radius - 2) * config.depth_step))
+
+
+def refine_boundaries(
     prediction: Prediction, image_a: np.ndarray, image_b: np.ndarray, config: BoundaryConfig = BoundaryConfig()
 ) -> Prediction:
-    """The prediction with both views' floor boundaries refined on their images (any size, 2:1).
+    """The prediction with both views' boundaries moved onto their images' edges (any size, 2:1).
 
-    Each view's ceiling boundary is then re-derived from the refined floor: the view's height comes from
-    the network's own two boundaries (as :func:`~gprcli.layout.horizon_depth_from_boundaries` gives it),
-    and the ceiling is the refined floor's outline at that height, so the layout's depth is the refined
-    floor's alone.
-
-    Measured alternatives: the height from the network's ceiling against the refined floor was worse (median
-    relative error 2.7% against 1.7% on the 200 validation views, 12% against 8% on the 6 views of the real
-    ZInD pairs: the network's two boundaries err together, so their ratio holds); averaging the refined
-    floor's depth with the network's ceiling's, as the layout does with two independent boundaries, gave
-    worse layouts (``python bench/boundary.py``).
+    Each view's depth and height come from :func:`refine_depth`; its floor and ceiling boundaries are that
+    depth's at that height, so a layout (:func:`~gprcli.layout.horizon_depth_from_boundaries`) gets the
+    refined depth and height back exactly.
     """
     floors, ceilings = [], []
     for k, image in enumerate((image_a, image_b)):
-        floor = refine_boundary(prediction.floor_v[k], edge_gradients(image, config), config)
-        _, height = horizon_depth_from_boundaries(prediction.ceiling_v[k], prediction.floor_v[k])
-        floors.append(floor)
-        ceilings.append(depth_to_boundary_v(boundary_v_to_depth(floor, 1.0), height - 1.0, floor=False))
+        depth, height = refine_depth(prediction.ceiling_v[k], prediction.floor_v[k], edge_gradients(image, config),
+                                     config)
+        floors.append(depth_to_boundary_v(depth, 1.0))
+        ceilings.append(depth_to_boundary_v(depth, height - 1.0, floor=False))
     return dataclasses.replace(prediction, floor_v=np.stack(floors), ceiling_v=np.stack(ceilings))

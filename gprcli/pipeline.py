@@ -1,8 +1,8 @@
 """The user-facing chain: images -> Prediction -> Layout per view -> Pose -> FloorPlan.
 
 Methods that register a pair:
-- ``gprnet``: the network predicts boundaries, correspondence and covisibility; its floor boundaries are
-  moved onto the images' edges (:func:`gprcli.boundary.refine_floor`); RANSAC gives the pose, which is
+- ``gprnet``: the network predicts boundaries, correspondence and covisibility; its boundaries are
+  moved onto the images' edges (:func:`gprcli.boundary.refine_boundaries`); RANSAC gives the pose, which is
   then refined with the images (:func:`refine_with_images`): the rotation snapped to the views' wall
   directions, the translation's direction from SIFT matches. ``refine=False`` turns off both refinements.
 - ``auto`` (the CLI's default): the verifier (:mod:`gprcli.registration.verifier`). The rotation
@@ -102,7 +102,7 @@ def estimate_refined(
     ransac_config: RansacConfig = RansacConfig(),
     frames: tuple | None = None,
 ) -> PairEstimate:
-    """:func:`estimate_from_prediction` of the network's prediction with refined floor boundaries, or of its
+    """:func:`estimate_from_prediction` of the network's prediction with refined boundaries, or of its
     own (``raw``) where only those register: the refined floors can leave the agreeing correspondences on one
     wall where the network's spread (1 of 100 validation pairs), and the refinement should never turn a
     registered pair into a failure."""
@@ -112,7 +112,7 @@ def estimate_refined(
     fallback = estimate_from_prediction(raw, layout_config, ransac_config, "gprnet", frames)
     if not fallback.registration.ok:
         return estimate
-    log.info("registered with the network's own floor boundaries (refined ones: %s)", estimate.registration.reason)
+    log.info("registered with the network's own boundaries (refined ones: %s)", estimate.registration.reason)
     return fallback
 
 
@@ -176,7 +176,7 @@ class Estimator:
         weights: checkpoint file; default the weights shipped in the package.
         layout_config, ransac_config: post-processing settings.
         model: an already built network to use instead of loading ``weights``.
-        refine: refine the network's floor boundaries and pose with the images (:meth:`refined`,
+        refine: refine the network's boundaries and pose with the images (:meth:`refined`,
             :func:`refine_with_images`).
     """
 
@@ -232,13 +232,13 @@ class Estimator:
         return predict(self.model, image_a, image_b)
 
     def refined(self, prediction: Prediction, full_a: np.ndarray, full_b: np.ndarray) -> Prediction:
-        """The prediction with its floor boundaries refined on ``full_a``/``full_b`` when refining and both
-        are at least ``REFINE_MIN_WIDTH`` wide (:func:`gprcli.boundary.refine_floor`); else as it is."""
+        """The prediction with its boundaries refined on ``full_a``/``full_b`` when refining and both
+        are at least ``REFINE_MIN_WIDTH`` wide (:func:`gprcli.boundary.refine_boundaries`); else as it is."""
         if not self.refine or min(full_a.shape[1], full_b.shape[1]) < REFINE_MIN_WIDTH:
             return prediction
-        from gprcli.boundary import refine_floor
+        from gprcli.boundary import refine_boundaries
 
-        return refine_floor(prediction, full_a, full_b)
+        return refine_boundaries(prediction, full_a, full_b)
 
     @property
     def sift_config(self):

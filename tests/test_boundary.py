@@ -3,7 +3,14 @@ import math
 import numpy as np
 import pytest
 
-from gprcli.boundary import BoundaryConfig, edge_gradients, refine_boundary, refine_floor
+from gprcli.boundary import (
+    BoundaryConfig,
+    edge_gradients,
+    refine_boundaries,
+    refine_boundary,
+    refine_depth,
+    room_height,
+)
 from gprcli.data.targets import view_boundaries
 from gprcli.errors import InputError
 from gprcli.geometry import equirect as eq
@@ -16,7 +23,7 @@ N = 256
 
 
 def box_floor(yaw_deg: float, n: int = N) -> np.ndarray:
-    """The true floor boundary v of :func:`box_panorama`'s room at n columns."""
+    """The true floor boundary v of :func:`box_panorama`'s room at n columns (its height is 2.6)."""
     psi = math.radians(yaw_deg)
     axis_1, axis_2 = np.array([math.sin(psi), math.cos(psi)]), np.array([math.cos(psi), -math.sin(psi)])
     corners = [(s1 * HALF[0] - CAMERA[0], s2 * HALF[1] - CAMERA[1]) for s1, s2 in ((1, 1), (1, -1), (-1, -1), (-1, 1))]
@@ -96,23 +103,66 @@ def test_a_path_pressing_against_the_window_searches_a_wider_one(shift):
     assert np.percentile(widened, 95) < 1.0
 
 
-def test_refine_floor_gives_a_layout_whose_depth_is_the_refined_floor():
+def network_prediction(floor: np.ndarray, height: float) -> Prediction:
+    """Both views of a prediction with this floor boundary and its ceiling at ``height``."""
+    ceiling = eq.depth_to_boundary_v(eq.boundary_v_to_depth(floor, 1.0), height - 1.0, floor=False)
+    return Prediction(u=eq.column_centres(len(floor)), ceiling_v=np.stack([ceiling, ceiling]),
+                      floor_v=np.stack([floor, floor]), correspondence=np.zeros((2, len(floor))),
+                      covisibility=np.zeros((2, len(floor))))
+
+
+def test_without_joint_the_layout_has_the_refined_floors_depth_and_the_networks_height():
     image = box_panorama(23.0)
-    truth = box_floor(23.0)
-    start = network_like(truth, 512, shift_px=6.0)
-    ceiling = -0.8 * start  # any ceiling above the horizon: it sets the height, not the depth
-    u = eq.column_centres(N)
-    prediction = Prediction(u=u, ceiling_v=np.stack([ceiling, ceiling]), floor_v=np.stack([start, start]),
-                            correspondence=np.zeros((2, N)), covisibility=np.zeros((2, N)))
-    refined = refine_floor(prediction, image, image)
+    start = network_like(box_floor(23.0), 512, shift_px=6.0)
+    refined = refine_boundaries(network_prediction(start, 2.2), image, image, BoundaryConfig(joint=False))
     np.testing.assert_array_equal(refined.floor_v[0], refined.floor_v[1])
     np.testing.assert_allclose(refined.floor_v[0], refine_boundary(start, edge_gradients(image)))
-    layout = layout_from_boundaries(refined.ceiling_v[0], refined.floor_v[0], u)
+    layout = layout_from_boundaries(refined.ceiling_v[0], refined.floor_v[0], refined.u)
     np.testing.assert_allclose(layout.depth, eq.boundary_v_to_depth(refined.floor_v[0], 1.0), rtol=1e-9)
-    height = float(eq.ceiling_height_from_boundaries(ceiling, start))  # the network's own height
+    assert layout.height == pytest.approx(2.2, rel=1e-9)
+
+
+@pytest.mark.parametrize("network_height", [2.2, 2.6, 3.1])
+def test_the_room_height_is_where_the_ceiling_edge_lies_above_the_floor(network_height):
+    image = box_panorama(23.0)  # the ceiling is 1.6 above the camera: height 2.6
+    truth = box_floor(23.0)
+    ceiling = network_prediction(truth, network_height).ceiling_v[0]
+    assert room_height(truth, ceiling, network_height, edge_gradients(image)) == pytest.approx(2.6, rel=0.01)
+
+
+def test_the_default_layout_has_the_depth_and_height_that_refine_depth_finds():
+    image = box_panorama(23.0)
+    truth = box_floor(23.0)
+    prediction = network_prediction(network_like(truth, 512, shift_px=6.0), 2.3)
+    refined = refine_boundaries(prediction, image, image)
+    depth, height = refine_depth(prediction.ceiling_v[0], prediction.floor_v[0], edge_gradients(image))
+    layout = layout_from_boundaries(refined.ceiling_v[0], refined.floor_v[0], refined.u)
+    np.testing.assert_allclose(layout.depth, depth, rtol=1e-9)
     assert layout.height == pytest.approx(height, rel=1e-9)
-    true_depth = eq.boundary_v_to_depth(truth, 1.0)
-    assert np.median(np.abs(layout.depth / true_depth - 1.0)) < 0.01
+    assert height == pytest.approx(2.6, rel=0.01)
+    assert np.median(np.abs(depth / eq.boundary_v_to_depth(truth, 1.0) - 1.0)) < 0.01
+
+
+def test_a_rugs_edge_holds_the_floor_alone_but_not_the_floor_and_ceiling_together():
+    """A light rug ends 0.3 short of the wall at a = 2.5; the network's floor lies on the rug's far edge
+    along that wall. The floor's edge search stays on the rug; the joint search goes to the wall, the only
+    depth where the ceiling's edge agrees."""
+    image = box_panorama(0.0, rug=(1.6, 2.2, -1.2, 1.2))
+    truth = box_floor(0.0)
+    lon = eq.u_to_lon(eq.column_centres(N))
+    depth_true = eq.boundary_v_to_depth(truth, 1.0)
+    x, z = depth_true * np.sin(lon), depth_true * np.cos(lon)
+    # At yaw 0, a = Z + 0.7 and b = X - 0.4: the wall is Z = 1.8, the rug's far edge Z = 1.5, X in [-0.8, 1.6].
+    on_wall = (np.abs(z - 1.8) < 1e-6) & (x * 1.5 / 1.8 > -0.7) & (x * 1.5 / 1.8 < 1.5)
+    rug_depth = np.where(on_wall, depth_true * 1.5 / 1.8, depth_true)
+    start = eq.depth_to_boundary_v(rug_depth, 1.0)
+    prediction = network_prediction(start, 2.6)
+    gradients = edge_gradients(image)
+    floor_only, _ = refine_depth(prediction.ceiling_v[0], start, gradients, BoundaryConfig(joint=False))
+    joint, _ = refine_depth(prediction.ceiling_v[0], start, gradients)
+    assert on_wall.sum() > 20
+    assert np.median(np.abs(floor_only[on_wall] / depth_true[on_wall] - 1.0)) > 0.1
+    assert np.median(np.abs(joint[on_wall] / depth_true[on_wall] - 1.0)) < 0.02
 
 
 def test_refine_boundary_rejects_a_grey_image_without_channels():

@@ -72,7 +72,7 @@ def main() -> None:
     t, pred = timed(lambda: estimator.predict(ia, ib), args.repeat)
     rows.append(("network forward", t))
     t, pred = timed(lambda: refine_boundaries(pred, fa, fb), args.repeat)
-    rows.append(("floor boundaries on image edges", t))
+    rows.append(("boundaries on image edges", t))
     t, (la, lb) = timed(lambda: layouts_from_prediction(pred, estimator.layout_config, frames), args.repeat)
     rows.append(("layouts from boundaries", t))
     t, reg = timed(lambda: register_prediction(la, lb, pred, estimator.ransac_config), args.repeat)

@@ -21,6 +21,7 @@ import dataclasses
 import logging
 import math
 import os
+import threading
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -198,11 +199,34 @@ class Estimator:
         self.ransac_config = ransac_config
         self.refine = refine
         self.verifier_config = verifier_config
+        self._loader: threading.Thread | None = None
         if model is not None:
             self.__dict__["model"] = model  # an in-memory network (e.g. during training)
 
+    def load_in_background(self) -> None:
+        """Start loading the network (importing torch, reading the weights: over a second of a cold run) on
+        a thread, so that it overlaps the work that needs no network (decoding the images, the wall
+        directions, SIFT). :attr:`model` waits for it; a failure there is raised again, on the caller's
+        thread, by the next use of :attr:`model`."""
+        if "model" in self.__dict__ or self._loader is not None:
+            return
+
+        def load() -> None:
+            try:
+                self.model  # noqa: B018
+            except Exception:  # noqa: BLE001 - raised again where the model is used
+                pass
+
+        self._loader = threading.Thread(target=load, name="gprcli-model-load", daemon=True)
+        self._loader.start()
+
     @cached_property
     def model(self):
+        loader = self._loader
+        if loader is not None and loader is not threading.current_thread():
+            loader.join()
+            if "model" in self.__dict__:
+                return self.__dict__["model"]
         from gprcli.model.checkpoint import load_checkpoint
 
         if not self.weights.exists():
@@ -322,6 +346,7 @@ def reconstruct(
     camera_height_m: float | None = None,
     full_images: list[np.ndarray] | None = None,
     progress=None,
+    frames: list | None = None,
 ) -> Reconstruction:
     """Register every view to the first and fuse.
 
@@ -334,13 +359,15 @@ def reconstruct(
         images: V >= 2 panoramas at the network's input size.
         estimator: the registration method.
         progress: optional callable(advance) called once per pair.
+        frames: each view's :meth:`Estimator.wall_frame` of its full image, if already measured.
     """
     v = len(images)
     if v < 2:
         raise InputError("reconstruction needs at least two panoramas")
     full = full_images if full_images is not None else images
     # Each view's wall direction and, when there are several pairs to match, SIFT features, computed once.
-    frames = [estimator.wall_frame(f) for f in full]
+    if frames is None:
+        frames = [estimator.wall_frame(f) for f in full]
     features = [None] * v
     if v > 2 and (estimator.method != "gprnet" or all(f is not None for f in frames)):
         from gprcli.sift import extract_features
@@ -412,27 +439,53 @@ def _same_image(a: np.ndarray, b: np.ndarray) -> bool:
     return a.shape == b.shape and np.array_equal(a, b)
 
 
-def read_inputs(
-    paths: list[str | os.PathLike], estimator: Estimator
-) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Read every panorama at the network's size and as a :func:`feature_image`; a bad file raises
-    :class:`InputError` naming it before any work is done."""
-    originals = [read_panorama(p) for p in paths]  # every file checked before the model loads
+def read_originals(paths: list[str | os.PathLike]) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Every panorama as decoded and as a :func:`feature_image`; a bad file raises :class:`InputError` naming
+    it before any work is done. Needs no network."""
+    originals = [read_panorama(p) for p in paths]
+    return originals, [feature_image(im) for im in originals]
+
+
+def network_inputs(originals: list[np.ndarray], paths: list[str | os.PathLike], estimator: Estimator) -> list[np.ndarray]:
+    """The decoded panoramas at the network's input size (waits for the network), with a warning for each
+    two that are the same image."""
     images = [resize_panorama(im, estimator.input_size) for im in originals]
-    full = [feature_image(im) for im in originals]
     for i in range(len(images)):
         for j in range(i + 1, len(images)):
             if _same_image(images[i], images[j]):
                 log.warning("%s and %s are the same image", paths[i], paths[j])
-    return images, full
+    return images
+
+
+def read_inputs(
+    paths: list[str | os.PathLike], estimator: Estimator
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Every panorama at the network's size and as a :func:`feature_image` (:func:`read_originals`,
+    :func:`network_inputs`)."""
+    originals, full = read_originals(paths)
+    return network_inputs(originals, paths, estimator), full
 
 
 def register_files(
     path_a: str | os.PathLike, path_b: str | os.PathLike, estimator: Estimator
 ) -> PairEstimate:
-    """Register panorama B to panorama A (files); the same image twice fails with a reason."""
-    (image_a, image_b), full = read_inputs([path_a, path_b], estimator)
-    estimate = estimator.estimate(image_a, image_b, *full)
+    """Register panorama B to panorama A (files); the same image twice fails with a reason.
+
+    The network loads on a thread while the images are decoded and their wall directions (and, for the
+    methods that match them, SIFT features) computed: the same result as :meth:`Estimator.estimate` on
+    :func:`read_inputs`, sooner from a cold start (``python bench/pipeline.py``).
+    """
+    estimator.load_in_background()
+    paths = [path_a, path_b]
+    originals, full = read_originals(paths)
+    frames = (estimator.wall_frame(full[0]), estimator.wall_frame(full[1]))
+    features = None
+    if estimator.method != "gprnet":
+        from gprcli.sift import extract_features
+
+        features = (extract_features(full[0], estimator.sift_config), extract_features(full[1], estimator.sift_config))
+    image_a, image_b = network_inputs(originals, paths, estimator)
+    estimate = estimator.estimate(image_a, image_b, *full, frames=frames, features=features)
     if _same_image(image_a, image_b):
         reason = "the two panoramas are the same image: nothing to register"
         return dataclasses.replace(estimate, registration=Registration.failed(reason, estimator.method))
@@ -445,19 +498,25 @@ def reconstruct_files(
     camera_height_m: float | None = None,
     progress=None,
 ) -> Reconstruction:
-    """:func:`reconstruct` on image files, named by their file names."""
-    images, full = read_inputs(paths, estimator)
+    """:func:`reconstruct` on image files, named by their file names; the network loads while the images are
+    decoded and their wall directions measured (as in :func:`register_files`)."""
+    estimator.load_in_background()
+    originals, full = read_originals(paths)
+    frames = [estimator.wall_frame(f) for f in full]
+    images = network_inputs(originals, paths, estimator)
     names = [Path(p).name for p in paths]
-    return reconstruct(images, estimator, names, camera_height_m, full, progress)
+    return reconstruct(images, estimator, names, camera_height_m, full, progress, frames)
 
 
 def layout_file(
     path: str | os.PathLike, estimator: Estimator, camera_height_m: float | None = None
 ) -> FloorPlan:
     """One view's room: the network sees the panorama as both views of a pair; view A's boundaries are used."""
-    (image,), (full,) = read_inputs([path], estimator)
-    prediction = estimator.refined(estimator.predict(image, image), full, full)
+    estimator.load_in_background()
+    (original,), (full,) = read_originals([path])
     frame = estimator.wall_frame(full) if estimator.layout_config.uses_wall_direction else None
+    (image,) = network_inputs([original], [path], estimator)
+    prediction = estimator.refined(estimator.predict(image, image), full, full)
     layout = layout_from_boundaries(
         prediction.ceiling_v[0], prediction.floor_v[0], prediction.u, estimator.layout_config,
         None if frame is None else frame.plan_direction,

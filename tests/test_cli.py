@@ -204,6 +204,15 @@ def test_other_image_kinds_are_read(convert, pair, tiny_weights, oracle_predict,
     assert result.exit_code == 0, result.output
 
 
+def test_the_cli_imports_without_torch():
+    """Torch is imported only with the network, which loads on a thread beside the image work."""
+    import subprocess
+    import sys
+
+    code = "import sys, gprcli.cli, gprcli.pipeline; assert 'torch' not in sys.modules"
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
 def test_missing_weights_is_one_clear_error(pair, tmp_path):
     result = invoke("register", pair.a.image_path, pair.b.image_path, "--weights", tmp_path / "none.safetensors")
     assert result.exit_code == 2 and "no such weights file" in result.output

@@ -64,3 +64,19 @@ def test_reconstruct_extracts_each_views_sift_features_once_and_registers_as_pai
             assert estimate.registration.a_from_b.rotation_deg == alone.registration.a_from_b.rotation_deg
             np.testing.assert_array_equal(estimate.registration.a_from_b.translation,
                                           alone.registration.a_from_b.translation)
+
+
+def test_register_files_loads_the_network_on_a_thread_and_gets_the_same_pose():
+    from gprcli.pipeline import read_inputs, register_files
+
+    paths = [EXAMPLES / "pair1" / "a.jpg", EXAMPLES / "pair1" / "b.jpg"]
+    estimator = Estimator()
+    threaded = register_files(*paths, estimator).registration
+    assert estimator._loader is not None and not estimator._loader.is_alive()
+    direct_estimator = Estimator()
+    images, full = read_inputs(paths, direct_estimator)
+    direct = direct_estimator.estimate(*images, *full).registration
+    assert threaded.ok and direct.ok
+    assert threaded.a_from_b.rotation_deg == direct.a_from_b.rotation_deg
+    np.testing.assert_array_equal(threaded.a_from_b.translation, direct.a_from_b.translation)
+    assert threaded.confidence == direct.confidence

@@ -22,15 +22,12 @@ and the geometry code share one definition.
 from __future__ import annotations
 
 import math
+import sys
+from functools import lru_cache
 from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
-
-try:  # torch is a dependency, but keep the numpy path importable without it.
-    import torch
-except ImportError:  # pragma: no cover
-    torch = None
 
 Array = Any  # numpy.ndarray or torch.Tensor
 
@@ -48,8 +45,20 @@ _NP = SimpleNamespace(
     sum=lambda x, axis: np.sum(x, axis=axis),
     where=np.where,
 )
-if torch is not None:
-    _TORCH = SimpleNamespace(
+
+
+def _is_tensor(x: Any) -> bool:
+    """Whether x is a torch tensor. Torch is imported only where one is passed in, which means it is
+    already imported: the numpy path (the CLI's geometry, exports and plans) never pays for importing it."""
+    torch = sys.modules.get("torch")
+    return torch is not None and isinstance(x, torch.Tensor)
+
+
+@lru_cache(maxsize=1)
+def _torch_namespace() -> SimpleNamespace:
+    import torch
+
+    return SimpleNamespace(
         sin=torch.sin,
         cos=torch.cos,
         tan=torch.tan,
@@ -66,15 +75,11 @@ if torch is not None:
 
 
 def _xp(x: Array) -> SimpleNamespace:
-    if torch is not None and isinstance(x, torch.Tensor):
-        return _TORCH
-    return _NP
+    return _torch_namespace() if _is_tensor(x) else _NP
 
 
 def _asarray(x: Array) -> Array:
-    if torch is not None and isinstance(x, torch.Tensor):
-        return x
-    return np.asarray(x, dtype=np.float64)
+    return x if _is_tensor(x) else np.asarray(x, dtype=np.float64)
 
 
 # Smallest |latitude| a boundary may have, so that horizon depth stays finite (cot(1e-4) = 1e4 heights).
@@ -243,10 +248,10 @@ def rotate_xz(points: Array, beta: Array | float) -> Array:
     """Apply R_y(beta) to points (..., 2) given as (X, Z); adds beta (radians) to their longitude."""
     points = _asarray(points)
     xp = _xp(points)
-    if not (torch is not None and isinstance(beta, torch.Tensor)):
+    if not _is_tensor(beta):
         beta = np.asarray(beta, dtype=np.float64)
         if xp is not _NP:
-            beta = torch.as_tensor(beta, dtype=points.dtype, device=points.device)
+            beta = sys.modules["torch"].as_tensor(beta, dtype=points.dtype, device=points.device)
     c, s = xp.cos(beta), xp.sin(beta)
     x, z = points[..., 0], points[..., 1]
     return xp.stack([x * c + z * s, -x * s + z * c], -1)

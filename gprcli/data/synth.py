@@ -28,6 +28,7 @@ import numpy as np
 
 from gprcli.atomic import write_bytes, write_text
 from gprcli.data.synth_homes import Home, random_home
+from gprcli.data.synth_light import add_home_light
 from gprcli.data.synth_render import Portal, RoomLook, make_look, render_panorama
 from gprcli.data.synth_rooms import pano_annotations, random_room
 from gprcli.data.synth_textures import leaf_texture
@@ -115,15 +116,24 @@ def render_home_tour(
 
 
 def home_looks(home: Home, rng: np.random.Generator) -> list[RoomLook]:
-    """One look per space of ``home``; doorway features get no decal (they are seen through)."""
+    """One look per space of ``home``; doorway features get no decal (they are seen through).
+
+    Each look gets the homes world's light and trim (:func:`~gprcli.data.synth_light.add_home_light`:
+    window light, sun patches, blown-out windows, casings); the parts of one piece of furniture
+    (``Box.kind`` "part": a sofa's back and arms) share the texture of the box before them.
+    """
     looks = [make_look(room, rng, painted_open_doors=0.0) for room in home.rooms]
     for room, look in zip(home.rooms, looks, strict=True):
         for j, bx in enumerate(room.boxes):
             if bx.kind == "leaf":
                 look.box_textures[j] = leaf_texture(rng)
+            elif bx.kind == "part" and j > 0:
+                look.box_textures[j] = look.box_textures[j - 1]
     for link in home.links:
         looks[link.a].decals[link.feature_a] = None
         looks[link.b].decals[link.feature_b] = None
+    for room, look in zip(home.rooms, looks, strict=True):
+        add_home_light(room, look, rng)
     return looks
 
 

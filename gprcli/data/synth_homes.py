@@ -10,6 +10,8 @@ through doorways. Each doorway is a :class:`Link`: the door or opening on each f
 
 The renderer follows a link (:class:`gprcli.data.synth_render.Portal`); the annotation of a room is its
 own polygon, closed across the doorway, with the door/opening on it, exactly as ZInD annotates.
+Furniture (boxes: random ones, and sofas, beds, cabinets, shelves and kitchen counters against the walls)
+occludes the walls in the images but, as in ZInD, is no part of any annotation.
 """
 
 from __future__ import annotations
@@ -377,6 +379,170 @@ def _free_standing(rng: np.random.Generator, space: _Space, cams: np.ndarray, bo
     return out
 
 
+# What stands against the walls, by the kind of space: (piece, probability of trying it) in order.
+WALL_PIECES: dict[str, tuple[tuple[str, float], ...]] = {
+    "living": (("sofa", 0.6), ("cabinet", 0.5), ("shelf", 0.35), ("sofa", 0.2), ("cabinet", 0.3)),
+    "bedroom": (("bed", 0.7), ("cabinet", 0.55), ("shelf", 0.25), ("cabinet", 0.25)),
+    "kitchen": (("counter", 0.9), ("counter", 0.5), ("tall", 0.5), ("cabinet", 0.2)),
+    "bathroom": (("vanity", 0.8), ("shelf", 0.2)),
+    "garage": (("shelf", 0.5), ("counter", 0.4), ("cabinet", 0.4), ("shelf", 0.3)),
+    "other": (("cabinet", 0.5), ("shelf", 0.45), ("desk", 0.4), ("sofa", 0.2)),
+    "closet": (("shelf", 0.4),),
+    "hallway": (("cabinet", 0.2), ("shelf", 0.1)),
+}
+# The one-box pieces that may be narrower than drawn to fit between doors and windows (metres).
+NARROWEST = {"counter": 0.9, "vanity": 0.6, "cabinet": 0.5, "shelf": 0.45, "desk": 0.9}
+ROOM_LABEL_KIND = {
+    "bedroom": "bedroom",
+    "bathroom": "bathroom",
+    "kitchen": "kitchen",
+    "dining room": "living",
+}
+
+
+def _piece(rng: np.random.Generator, piece: str, length: float, ceiling: float) -> list[tuple]:
+    """The boxes of one piece against a wall ``length`` long (metres): (along offset from the piece's
+    start, width, distance from the wall, depth, height, kind) per box; the first gives the piece's span.
+    Kind "part": the same material as the box before it (a sofa's back and arms)."""
+    top = ceiling - 0.15
+    if piece == "counter":  # a kitchen counter (or a workbench) along much of the wall
+        w = min(length - 0.1, rng.uniform(0.6, 0.95) * length)
+        return [(0.0, w, 0.0, rng.uniform(0.58, 0.65), rng.uniform(0.86, 0.94), "furniture")]
+    if piece == "vanity":
+        return [(0.0, rng.uniform(0.8, 1.8), 0.0, rng.uniform(0.5, 0.58), rng.uniform(0.8, 0.9), "furniture")]
+    if piece == "tall":  # a fridge or a pantry cabinet
+        h = min(rng.uniform(1.7, 2.1), top)
+        return [(0.0, rng.uniform(0.7, 0.95), 0.0, rng.uniform(0.62, 0.75), h, "furniture")]
+    if piece == "shelf":  # thin and tall
+        h = min(rng.uniform(1.5, 2.2), top)
+        return [(0.0, rng.uniform(0.5, 1.2), 0.0, rng.uniform(0.25, 0.4), h, "furniture")]
+    if piece == "cabinet":  # dresser, sideboard, TV stand, low bookcase
+        h = rng.uniform(0.3, 1.0)
+        return [(0.0, rng.uniform(0.8, 2.0), 0.0, rng.uniform(0.35, 0.6), h, "furniture")]
+    if piece == "desk":
+        return [
+            (0.0, rng.uniform(1.0, 1.6), 0.0, rng.uniform(0.55, 0.75), rng.uniform(0.72, 0.78), "furniture")
+        ]
+    if piece == "sofa":  # seat, back against the wall, arms (sometimes)
+        w, d = rng.uniform(1.6, 2.5), rng.uniform(0.82, 0.98)
+        back_d, back_h, seat_h = rng.uniform(0.16, 0.26), rng.uniform(0.72, 0.92), rng.uniform(0.38, 0.46)
+        boxes = [(0.0, w, 0.0, d, seat_h, "furniture"), (0.0, w, 0.0, back_d, back_h, "part")]
+        if rng.random() < 0.6:
+            arm_w, arm_h = rng.uniform(0.14, 0.24), rng.uniform(0.52, 0.66)
+            boxes += [(0.0, arm_w, 0.0, d, arm_h, "part"), (w - arm_w, arm_w, 0.0, d, arm_h, "part")]
+        return boxes
+    # a bed: headboard against the wall, mattress and frame in front of it
+    w = rng.uniform(1.0, 1.95)
+    board_d = rng.uniform(0.05, 0.1)
+    return [
+        (0.0, w + 0.06, 0.0, board_d, rng.uniform(0.95, 1.35), "furniture"),
+        (0.03, w, board_d, rng.uniform(1.95, 2.1), rng.uniform(0.48, 0.66), "furniture"),
+    ]
+
+
+def _move_cameras(
+    rng: np.random.Generator,
+    cams: np.ndarray,
+    moving: list[int],
+    parts: list[Polygon],
+    margin: float,
+    furniture: list[Polygon],
+) -> np.ndarray | None:
+    """``cams`` with the cameras ``moving`` placed anew in their own part, ``margin`` inside its walls,
+    0.35 m clear of ``furniture`` and 0.5 m from the other cameras; None where one finds no place."""
+    out = cams.copy()
+    clear = shapely.unary_union([fp.buffer(0.35) for fp in furniture])
+    for i in moving:
+        part = parts[int(np.argmax([p.buffer(1e-6).contains(Point(out[i])) for p in parts]))]
+        region = part.buffer(-margin).difference(clear)
+        if region.is_empty:
+            return None
+        others = np.delete(out, i, axis=0)
+        for q in _sample_in(rng, region, 64):
+            if len(others) == 0 or np.linalg.norm(others - q, axis=1).min() >= 0.5:
+                out[i] = q
+                break
+        else:
+            return None
+    return out
+
+
+def _wall_furniture(
+    rng: np.random.Generator, space: _Space, cams: np.ndarray, parts: list[Polygon], margin: float
+) -> tuple[list[Box], np.ndarray]:
+    """Furniture against the walls (metres): sofas, beds, low cabinets, thin tall shelves, kitchen
+    counters, vanities, by the kind of space (:data:`WALL_PIECES`); a third of the spaces stay empty.
+    Returns the boxes and the cameras, some moved.
+
+    Clear of a 0.6 m deep zone in front of every door and opening (and of the doorway's span on its
+    wall) and of each other; nothing taller than a window's sill in front of it. A camera closer than
+    0.35 m to a piece moves elsewhere in its partial room (``parts``, ``margin`` inside the walls), as a
+    photographer sets the tripod where the floor is free; a piece that leaves it no place is not placed.
+    Like every box, the pieces occlude the walls in the image but are no part of the layout.
+    """
+    kind = space.kind if space.kind != "room" else ROOM_LABEL_KIND.get(space.label, "other")
+    if rng.random() < 0.33:
+        return [], cams
+    _, vec = polygon_edges(space.verts)
+    lengths = np.linalg.norm(vec, axis=1)
+    inner = space.poly.buffer(-1e-3)
+    keep_clear = []
+    for f in space.features:
+        if f.kind in ("door", "opening"):
+            start, e, out, _ = _edge_frame(space.verts, f.edge)
+            a, b = start + e * (f.w0 - 0.05), start + e * (f.w1 + 0.05)
+            keep_clear.append(Polygon([a, b, b - out * 0.6, a - out * 0.6]))
+    out_boxes: list[Box] = []
+    taken: list[Polygon] = []
+    for piece, chance in WALL_PIECES.get(kind, ()):
+        if rng.random() > chance:
+            continue
+        for _try in range(10):
+            k = int(rng.choice(len(lengths), p=lengths / lengths.sum()))  # long walls take more
+            boxes_m = _piece(rng, piece, float(lengths[k]), space.ceiling)
+            top = max(p[4] for p in boxes_m)
+            blocked = sorted(
+                (g.w0 - 0.05, g.w1 + 0.05)
+                for g in space.features
+                if g.edge == k
+                and (g.kind in ("door", "opening") or (g.kind == "window" and top > g.z0 - 0.02))
+            )
+            narrowest = min(boxes_m[0][1], NARROWEST.get(piece, np.inf))
+            gaps, lo = [], 0.02
+            for b0, b1 in blocked + [(lengths[k] - 0.02, np.inf)]:
+                if b0 - lo >= narrowest:
+                    gaps.append((lo, b0))
+                lo = max(lo, b1)
+            if not gaps:
+                continue
+            g0, g1 = gaps[int(rng.integers(len(gaps)))]
+            if piece in NARROWEST:  # one box: as wide as it was drawn or as the free wall allows
+                boxes_m = [(0.0, min(boxes_m[0][1], g1 - g0), *boxes_m[0][2:])]
+            span = boxes_m[0][1]
+            a = g0 + rng.uniform(0.0, max(g1 - g0 - span, 0.0))
+            start, e, out, _ = _edge_frame(space.verts, k)
+            gap = rng.uniform(0.01, 0.03)
+            boxes = [
+                Box(start + e * (a + off + w / 2) - out * (gap + d0 + d / 2), e, w / 2, d / 2, h, bkind)
+                for off, w, d0, d, h, bkind in boxes_m
+            ]
+            fps = [Polygon(b.footprint()) for b in boxes]
+            if not all(inner.contains(fp) for fp in fps):
+                continue
+            if any(fp.intersects(q) for fp in fps for q in keep_clear + taken):
+                continue
+            moving = [i for i, c in enumerate(cams) if any(fp.distance(Point(c)) < 0.35 for fp in fps)]
+            if moving:
+                moved = _move_cameras(rng, cams, moving, parts, margin, taken + fps)
+                if moved is None:
+                    continue
+                cams = moved
+            out_boxes += boxes
+            taken += [fp.buffer(0.03) for fp in fps]
+            break
+    return out_boxes, cams
+
+
 def random_home(rng: np.random.Generator) -> Home:
     """A random home: the main room with 2 to 5 cameras, 1 to 4 doorways, spaces behind them (some with
     cameras: closets, hallways, rooms), in the tour's floor frame and camera-height units."""
@@ -408,22 +574,29 @@ def random_home(rng: np.random.Generator) -> Home:
 
     # cameras: the main room's, and some of the spaces behind the doorways
     cams_m: list[np.ndarray] = [main_cams]
+    margins = [margin]
     for sp in spaces[1:]:
         chance = {"closet": 0.7, "hallway": 0.6}.get(sp.kind, 0.5)
         n = 0 if rng.random() > chance else (1 if sp.kind == "closet" else int(rng.integers(1, 4)))
         minx, miny, maxx, maxy = sp.poly.bounds
         m = min(0.4, 0.3 * min(maxx - minx, maxy - miny))
+        margins.append(m)
         cams_m.append(_place_cameras(rng, [sp.poly], sp.poly, n, m) if n else np.zeros((0, 2)))
 
     # furniture, door leaves, lamps, vents
     boxes_m: list[list[Box]] = []
-    for sp, cams in zip(spaces, cams_m, strict=True):
+    for i, (sp, cams) in enumerate(zip(spaces, cams_m, strict=True)):
         feats = [f for f in sp.features if f.kind in ("door", "opening")]
+        sp_parts = parts if i == 0 else [sp.poly]
+        fixed, cams = _wall_furniture(rng, sp, cams.reshape(-1, 2), sp_parts, margins[i])
+        cams_m[i] = cams
         bx = _place_boxes(rng, sp.verts, sp.poly, cams.reshape(-1, 2), feats, sp.ceiling)
         if sp.kind not in ("closet", "hallway") and sp.poly.area > 12.0:  # more along the walls
             more = _place_boxes(rng, sp.verts, sp.poly, cams.reshape(-1, 2), feats, sp.ceiling)
             fps = [Polygon(b.footprint()) for b in bx]
             bx += [b for b in more if not any(Polygon(b.footprint()).intersects(q) for q in fps)]
+        fps = [Polygon(b.footprint()).buffer(0.03) for b in fixed]
+        bx = fixed + [b for b in bx if not any(Polygon(b.footprint()).intersects(q) for q in fps)]
         bx += _free_standing(rng, sp, cams.reshape(-1, 2), bx)
         boxes_m.append(bx)
     for a, fa, b, fb, _t in links:

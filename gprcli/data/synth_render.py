@@ -5,6 +5,12 @@ position along the wall); per row the latitude decides floor / wall / ceiling. T
 world positions (floor, ceiling: floor-frame (x, y); walls: distance along the polygon outline and height)
 so that all panoramas of a room see the same surfaces. Furniture boxes are ray-box tests per column.
 All pixel/ray conventions come from :mod:`gprcli.geometry.equirect`.
+
+The homes world adds, per room, a :class:`~gprcli.data.synth_light.HomeLight`
+(:func:`~gprcli.data.synth_light.add_home_light`, :mod:`gprcli.data.synth_light`): light from the
+windows, sun patches on the floor and walls, blown-out windows with a glow, casings around doors, and a
+wider per-panorama spread of level and contrast. Rooms without one (the rooms world) render as before,
+with the same random stream.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ import cv2
 import numpy as np
 
 from gprcli.data import synth_textures as tex
+from gprcli.data.synth_light import HomeLight, casings, home_exposure, sun_on_walls, window_light
 from gprcli.data.synth_rooms import Room
 from gprcli.geometry.equirect import column_to_u, row_to_v, u_to_lon, v_to_lat
 from gprcli.geometry.polygon import polygon_edges
@@ -43,6 +50,7 @@ class RoomLook:
     decals: list[np.ndarray | None]  # per room feature
     emissive: list[bool]
     box_textures: list[np.ndarray]
+    light: HomeLight | None = None  # the homes world's light and trim (synth_light); None: rooms
 
 
 def make_look(room: Room, rng: np.random.Generator, painted_open_doors: float = 0.35) -> RoomLook:
@@ -216,7 +224,9 @@ def render_panorama(
     for bx, btex in zip(room.boxes, look.box_textures, strict=True):
         _render_box(out, box_depth, bx, btex, t, dirs, dist, tan_lat, look)
 
-    # ---- camera effects
+    # ---- camera effects (the homes world: first its per-panorama level, contrast and the windows' glow)
+    if look.light is not None:
+        out = home_exposure(out, look.light, rng)
     return _camera_effects(out, lat, lon, rng)
 
 
@@ -366,10 +376,21 @@ def _surfaces(
         * (look.ambient + 1.4 * _lamp_light(foot_x, foot_y, room.lamps, look.lamp_power, hc * 0.7))
         * (1.0 - 0.18 * np.exp(-corner_dist / 0.12))
     ).astype(np.float32)
+    light = look.light
+    if light is not None:  # homes: darker corners, and the windows' light on the walls (below)
+        corner = (1.0 - light.corner_dark * np.exp(-corner_dist / light.corner_width)).astype(np.float32)
+        col_shade = col_shade * corner
+        col_window = look.edge_shade[edge] * corner * (1.0 - 0.18 * np.exp(-corner_dist / 0.12))
+        col_normal = normals[edge]
 
     def wall_field(rs: np.ndarray, cs: np.ndarray) -> np.ndarray:
         h = d32[None, cs] * tan_lat[rs, None] + 1.0
         ao = 1.0 - 0.22 * np.exp(-np.clip(h, 0, 10) / 0.1) - 0.15 * np.exp(-np.clip(hc - h, 0, 10) / 0.1)
+        if light is not None:
+            lit = window_light(
+                foot_x[None, cs], foot_y[None, cs], h, (col_normal[cs, 0], col_normal[cs, 1], 0.0), light
+            )
+            return (col_shade[None, cs] + col_window[None, cs] * lit) * ao
         return col_shade[None, cs] * ao
 
     wall_shade = _lowres(wall_field, wrows, col_ids)
@@ -379,6 +400,11 @@ def _surfaces(
         top_line = skirt & (h_wall > np.float32(look.skirting_height * 0.85))
         np.multiply(wall, np.float32(0.85), out=wall, where=top_line[..., None])
     wall *= wall_shade[..., None]
+    if light is not None:
+        if light.sun:
+            foot = np.stack([foot_x, foot_y], -1).astype(np.float64)
+            sun_on_walls(room, light, wall, h_wall, foot, edge, hc)
+        casings(room, light, wall, h_wall, wall_shade, wall_w, edge, cum, hc)
 
     # ---- wall features (decals), per feature only on the columns it covers
     for f, decal, emissive in zip(room.features, look.decals, look.emissive, strict=True):
@@ -434,6 +460,21 @@ def _surfaces(
             gx = t[0] + r[rs, None] * dirs[None, cs, 0]
             gy = t[1] + r[rs, None] * dirs[None, cs, 1]
             gap = np.maximum(dist[None, cs] - r[rs, None], 0.0)
+            if light is not None:  # homes: the windows' light, a wider darkening towards the walls
+                z = 0.0 if floor else hc
+                lit = window_light(gx, gy, np.float64(z), (0.0, 0.0, 1.0 if floor else -1.0), light)
+                near = 1.0 - light.corner_dark * np.exp(-gap / light.corner_width)
+                if floor:
+                    return (
+                        (look.ambient + _lamp_light(gx, gy, room.lamps, look.lamp_power, hc) + lit)
+                        * (1.0 - 0.25 * np.exp(-gap / 0.1))
+                        * near
+                    )
+                return (
+                    (look.ambient * 0.95 + 0.6 * _lamp_light(gx, gy, room.lamps, look.lamp_power, 0.6) + lit)
+                    * (1.0 - 0.15 * np.exp(-gap / 0.1))
+                    * near
+                )
             if floor:  # lamps, soft darkening near the walls
                 return (look.ambient + _lamp_light(gx, gy, room.lamps, look.lamp_power, hc)) * (
                     1.0 - 0.25 * np.exp(-gap / 0.1)
@@ -443,6 +484,19 @@ def _surfaces(
             )
 
         colour *= _lowres(field, np.arange(len(rows)), col_ids)[..., None]
+        if floor and light is not None and light.sun_map is not None:
+            # sun patches: the floor map sampled at each pixel's floor point (sharp: full resolution)
+            res = np.float32(light.sun_res)
+            d32s = dirs.astype(np.float32)
+            mh, mw = light.sun_map.shape
+            sx = (np.float32(t[0] - light.sun_origin[0]) + r32[:, None] * d32s[None, :, 0]) * res
+            sy = (np.float32(t[1] - light.sun_origin[1]) + r32[:, None] * d32s[None, :, 1]) * res
+            np.clip(sx, -4, mw + 4, out=sx)  # remap's fixed-point coordinates must stay small
+            np.clip(sy, -4, mh + 4, out=sy)
+            patch = cv2.remap(
+                light.sun_map, sx, sy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0
+            )
+            colour *= (1.0 + patch)[..., None]
         if not floor:
             # lamp discs and vents: only on the rows whose ceiling distance can reach them
             lamps_tex = room.lamps @ rot.T
@@ -524,7 +578,8 @@ def _render_box(
     my = np.where(side, (top_y - y_in) * np.float32(size_px), 0).astype(np.float32)
     colour = cv2.remap(btex, np.ascontiguousarray(mx), my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
     face_shade = np.where(face[cols] == 0, 0.75, 0.92).astype(np.float32)
-    shade = np.where(top, np.float32(1.08), face_shade[None]) * np.float32(look.ambient + 0.15)
+    ambient = look.ambient if look.light is None else look.light.box_ambient
+    shade = np.where(top, np.float32(1.08), face_shade[None]) * np.float32(ambient + 0.15)
     shade = shade * np.where(side, 1.0 - 0.3 * np.exp(-np.clip(y_in + 1.0, 0, 10) / 0.06), 1.0).astype(
         np.float32
     )

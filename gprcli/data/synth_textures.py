@@ -278,6 +278,36 @@ def window_decal(rng: np.random.Generator, width_m: float, height_m: float) -> n
     return img.astype(np.float32)
 
 
+def blown_window_decal(rng: np.random.Generator, width_m: float, height_m: float) -> np.ndarray:
+    """A window as real-estate photos show it (the homes world): the glass blown out to white.
+
+    Exposed for the room, the outside is several stops brighter, so most of the time (70%) the glass is
+    a flat near-white far above the tone curve's shoulder; otherwise a faint, washed-out view (sky,
+    greenery) at the shoulder. Frame and mullions as :func:`window_decal`; values above 1 are light.
+    """
+    h = 128
+    w = max(16, int(round(h * width_m / height_m)))
+    white = _jitter(rng, np.array([0.97, 0.99, 1.0], np.float32), 0.03)
+    view = np.broadcast_to(np.linspace(1.0, 0.8, h, dtype=np.float32)[:, None, None], (h, w, 3)).copy()
+    horizon = int(h * rng.uniform(0.35, 0.85))
+    green = _jitter(rng, np.array([0.5, 0.6, 0.42], np.float32), 0.2)
+    field = cv2.resize(fractal_noise(rng, 64, (8, 32)), (w, h - horizon))
+    view[horizon:] = green * (1.0 + 0.8 * field[..., None]) + 0.2
+    if rng.random() < 0.7:  # blown out: a faint texture that the tone curve clips away
+        img = white * np.float32(rng.uniform(2.4, 4.0)) * (1.0 + 0.05 * (view - 0.8))
+    else:  # a faint view: mostly white light, the outside at low contrast
+        alpha = rng.uniform(0.2, 0.5)
+        img = (white * (1 - alpha) + view * alpha) * np.float32(rng.uniform(1.15, 1.6))
+    if rng.random() < 0.25:  # blinds, lit from behind
+        img[(np.arange(h) % 8) < 3] *= 0.85
+    frame = np.full(3, 0.95, np.float32) if rng.random() < 0.7 else WOODS[rng.integers(len(WOODS))]
+    _frame(img, frame, max(2, w // 24))
+    for k in range(1, int(rng.integers(1, 4))):
+        x = int(w * k / max(1, int(rng.integers(2, 4))))
+        img[:, max(0, x - 1) : x + 1] = frame
+    return img.astype(np.float32)
+
+
 def picture_decal(rng: np.random.Generator, width_m: float, height_m: float) -> np.ndarray:
     """A framed picture or mirror: abstract colourful content."""
     h = 64

@@ -357,3 +357,262 @@ def test_cli_synth_world_option(tmp_path: Path) -> None:
         app, ["synth", str(tmp_path / "x"), "--tours", "1", "--size", "128x64", "--world", "caves"]
     )
     assert res.exit_code != 0 and "--world" in res.output
+
+
+# --------------------------------------------------------------------------------------------------
+# The homes world's look: sun patches, window light, blown-out windows, casings, wall furniture
+# --------------------------------------------------------------------------------------------------
+def test_rooms_world_is_pinned() -> None:
+    """The default world (the shipped weights' training data) renders as before the homes world's look was
+    added: its geometry and annotation are pinned, so is the random stream after rendering a panorama
+    (the renderer drew nothing more), and its looks carry no homes light. (Pixels are not pinned: OpenCV's
+    resampling may change between versions; `gpr synth` byte-identity was checked by hand.)"""
+    import hashlib
+
+    from gprcli.data.synth import render_tour
+    from gprcli.data.synth_render import make_look, render_panorama
+
+    data, _ = render_tour(11, 0, SIZE)
+    for cr in data["merger"]["floor_01"].values():
+        for pr in cr.values():
+            for p in pr.values():
+                p.pop("checksum")
+    assert (
+        hashlib.md5(json.dumps(data, sort_keys=True).encode()).hexdigest()
+        == "4896a5599f6d485fea68dfc30588de0c"
+    )
+    rng = np.random.default_rng([11, 0])
+    room = random_room(rng)
+    look = make_look(room, rng)
+    assert look.light is None
+    render_panorama(room, look, 0, SIZE, rng)
+    assert int(rng.integers(1 << 30)) == 235139356
+
+
+def _sun_room():
+    """A 4 x 3 room, a window in its wall y = 0 (x in [1.5, 2.5], 0.5 to 1.3 high), a camera at (2, 2.2)."""
+    from gprcli.data.synth_rooms import Room, WallFeature
+
+    poly = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0], [0.0, 3.0]])
+    return Room(
+        complete=poly,
+        partials=[poly],
+        cut=None,
+        ceiling=1.7,
+        camera_m=1.5,
+        cameras=np.array([[2.0, 2.2]]),
+        yaws_deg=np.array([0.0]),
+        camera_partial=np.array([0]),
+        features=[WallFeature("window", 0, 1.5, 2.5, 0.5, 1.3)],
+    )
+
+
+def _floor_points(room, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per pixel of camera 0: the floor point (x, y) it sees (NaN above the horizon) and its latitude."""
+    from gprcli.geometry.equirect import column_to_u, row_to_v, u_to_lon, v_to_lat
+
+    width, height = size
+    lon = u_to_lon(column_to_u(np.arange(width), width))
+    lat = v_to_lat(row_to_v(np.arange(height), height))
+    yaw = np.radians(room.yaws_deg[0])
+    lx, ly = -np.sin(lon), np.cos(lon)
+    dx, dy = np.cos(yaw) * lx - np.sin(yaw) * ly, np.sin(yaw) * lx + np.cos(yaw) * ly
+    with np.errstate(divide="ignore"):
+        r = np.where(lat < -0.05, -1.0 / np.tan(lat), np.nan)[:, None]
+    t = room.cameras[0]
+    return t[0] + r * dx[None], t[1] + r * dy[None], np.broadcast_to(lat[:, None], (height, width))
+
+
+def test_sun_patch_lights_the_floor_inside_the_projected_window_only() -> None:
+    """Sun at 45 degrees straight through the window: the floor is brighter exactly where the window
+    projects (x in [1.5, 2.5], y in [0.5, 1.3]: its sill and head heights), and unchanged elsewhere."""
+    from gprcli.data.synth_light import SunPatch, add_home_light, sun_floor_map
+    from gprcli.data.synth_render import make_look, render_panorama
+
+    room = _sun_room()
+    rng = np.random.default_rng(0)
+    look = make_look(room, rng, painted_open_doors=0.0)
+    add_home_light(room, look, rng)
+    _flat_look(look, rng, wall=0.6, floor=0.4)
+    light = look.light
+    light.window_power = np.zeros_like(light.window_power)
+    light.bloom = 0.0
+    size = (1024, 512)
+    images = []
+    for sun in ([], [SunPatch(0, np.array([0.0, 1.0]), 1.0, 2.5)]):
+        light.sun = sun
+        light.sun_map, light.sun_origin = sun_floor_map(room, sun, light.sun_res)
+        images.append(render_panorama(room, look, 0, size, np.random.default_rng(1)).astype(np.float32))
+    dark, lit = (im.mean(axis=2) for im in images)
+    x, y, lat = _floor_points(room, size)
+    m = 0.05
+    floor = (x > m) & (x < 4 - m) & (y > m) & (y < 3 - m) & (lat > -1.2)  # off the walls and the tripod
+    inside = floor & (x > 1.5 + m) & (x < 2.5 - m) & (y > 0.5 + m) & (y < 1.3 - m)
+    outside = floor & ~((x > 1.5 - m) & (x < 2.5 + m) & (y > 0.5 - m) & (y < 1.3 + m))
+    assert inside.sum() > 500 and outside.sum() > 10_000
+    assert np.median(lit[inside] - dark[inside]) > 40
+    # outside only the panorama's exposure, which follows its mean level, may move a little
+    assert np.percentile(np.abs(lit[outside] - dark[outside]), 99) <= 6
+
+
+def test_sun_patch_is_clipped_by_the_room() -> None:
+    """In an L-shaped room the beam that would reach the other arm crosses a wall: no light there."""
+    from gprcli.data.synth_light import SunPatch, sun_floor_map
+    from gprcli.data.synth_rooms import Room, WallFeature
+
+    poly = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 2.0], [2.0, 2.0], [2.0, 4.0], [0.0, 4.0]])
+    room = Room(
+        complete=poly,
+        partials=[poly],
+        cut=None,
+        ceiling=1.7,
+        camera_m=1.5,
+        cameras=np.array([[1.0, 1.0]]),
+        yaws_deg=np.zeros(1),
+        camera_partial=np.zeros(1, int),
+        features=[WallFeature("window", 1, 0.5, 1.5, 0.5, 1.5)],  # the wall x = 4, y in [0.5, 1.5]
+    )
+    travel = np.array([-0.8, 0.6])
+    sun_map, origin = sun_floor_map(room, [SunPatch(0, travel, 0.3, 2.0)], 128.0)
+
+    def at(x: float, y: float) -> float:
+        j, i = np.round((np.array([x, y]) - origin) * 128.0).astype(int)
+        return float(sun_map[i, j]) if 0 <= i < sun_map.shape[0] and 0 <= j < sun_map.shape[1] else 0.0
+
+    # (2.5, 1.9) sees the window along the beam (meets x = 4 at y 0.775, height 0.56): lit
+    assert at(2.5, 1.9) == pytest.approx(1.0, abs=0.01)
+    # (1.5, 2.5) would meet the window too (y 0.625, height 0.94), but the beam crosses the wall x = 2
+    assert at(1.5, 2.5) == 0.0
+    assert at(3.0, 1.6) == 0.0  # below the sill: its line meets the wall at height 0.375
+    assert at(1.0, 1.0) == 0.0
+
+
+def test_casing_frames_the_door() -> None:
+    """A trim a few centimetres wide is painted beside and above a door and nowhere else."""
+    from gprcli.data.synth_light import add_home_light
+    from gprcli.data.synth_render import make_look, render_panorama
+    from gprcli.data.synth_rooms import Room, WallFeature
+
+    poly = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0], [0.0, 3.0]])
+    room = Room(
+        complete=poly,
+        partials=[poly],
+        cut=None,
+        ceiling=1.7,
+        camera_m=1.5,
+        cameras=np.array([[2.0, 1.5]]),
+        yaws_deg=np.array([180.0]),  # facing -y: the door is at the image centre
+        camera_partial=np.array([0]),
+        features=[WallFeature("door", 0, 1.5, 2.5, 0.0, 1.4)],
+    )
+    rng = np.random.default_rng(0)
+    look = make_look(room, rng, painted_open_doors=0.0)
+    add_home_light(room, look, rng)
+    _flat_look(look, rng, wall=0.8, floor=0.2)
+    look.light.casing_colour = np.full(3, 0.2, np.float32)
+    size = (1024, 512)
+    images = []
+    for has in (False, True):
+        look.light.casing = [has]
+        images.append(render_panorama(room, look, 0, size, np.random.default_rng(1)).astype(np.float32))
+    diff = np.abs(images[1] - images[0]).mean(axis=2) > 40
+    rows, cols = np.nonzero(diff)
+    assert len(rows) > 200
+    # the columns that changed see the wall y = 0 at x within the casing beside the door
+    lon = np.arctan2(cols + 0.5 - size[0] / 2, size[0] / (2 * np.pi))
+    x = 2.0 + 1.5 * np.tan(lon)
+    c = look.light.casing_width
+    assert 0.05 / 1.5 - 1e-9 <= c <= 0.08 / 1.5 + 1e-9
+    assert np.all((x > 1.5 - c - 0.02) & (x < 2.5 + c + 0.02))
+    assert np.mean(np.abs(x - 2.0) > 0.45) > 0.6  # mostly the two sides; the top crosses the door
+    lat = np.pi / 2 - (rows + 0.5) * np.pi / size[1]
+    height = 1.0 + 1.5 / np.cos(lon) * np.tan(lat)  # on the wall y = 0
+    assert height.max() < 1.4 + c + 0.03
+
+
+def test_home_furniture_is_not_in_the_layout() -> None:
+    """Sofas, beds, counters and shelves stand in the rooms, clear of the cameras, and leave every
+    annotation (layouts, doors, windows, openings) exactly as without them."""
+    import dataclasses
+
+    from gprcli.data.synth_homes import random_home
+    from gprcli.data.synth_rooms import pano_annotations
+
+    counters = shelves = sofas = 0
+    for i in range(30):
+        home = random_home(np.random.default_rng([5, i]))
+        for room in home.rooms:
+            m = home.camera_m
+            poly = Polygon(room.complete).buffer(1e-9)
+            for b in room.boxes:
+                fp = Polygon(b.footprint())
+                assert poly.contains(fp)
+                for c in room.cameras:
+                    assert fp.distance(Polygon([c, c + 1e-9, c + [0, 1e-9]]).centroid) >= 0.29 / m
+                counters += abs(b.height * m - 0.9) < 0.05 and abs(2 * b.half_depth * m - 0.6) < 0.06
+                shelves += b.height * m > 1.5 and 2 * b.half_depth * m <= 0.4
+                sofas += b.kind == "part"
+            if len(room.cameras) == 0:
+                continue
+            paths = [f"p{j}.jpg" for j in range(len(room.cameras))]
+            bare = dataclasses.replace(room, boxes=[])
+            assert pano_annotations(room, paths) == pano_annotations(bare, paths)
+    assert counters >= 3 and shelves >= 3 and sofas >= 3
+
+
+def test_home_tour_layouts_do_not_see_the_furniture() -> None:
+    """Rendered tours: removing every box changes the pictures but not one coordinate of zind_data.json."""
+    import dataclasses
+
+    from gprcli.data.synth import home_looks, render_home
+    from gprcli.data.synth_homes import random_home
+
+    for i in range(3):
+        mergers = []
+        for strip in (False, True):
+            rng = np.random.default_rng([8, i])
+            home = random_home(rng)
+            if strip:
+                assert any(r.boxes for r in home.rooms)
+                home.rooms = [dataclasses.replace(r, boxes=[]) for r in home.rooms]
+            merger, _ = render_home(home, home_looks(home, rng), (128, 64), rng)
+            for cr in merger.values():
+                for pr in cr.values():
+                    for p in pr.values():
+                        p.pop("checksum")
+            mergers.append(merger)
+        assert mergers[0] == mergers[1]
+
+
+def test_home_windows_are_blown_out_and_glow() -> None:
+    """Windows are drawn far above the tone curve's shoulder most of the time (else a faint view near
+    it), come out white, and light the wall just beside them (the glow)."""
+    from gprcli.data.synth_light import add_home_light
+    from gprcli.data.synth_render import make_look, render_panorama
+    from gprcli.data.synth_textures import blown_window_decal
+
+    levels = [float(np.median(blown_window_decal(np.random.default_rng(i), 1.2, 1.2))) for i in range(40)]
+    assert 0.5 < np.mean(np.asarray(levels) > 2.0) < 0.9 and min(levels) > 0.9
+
+    room = _sun_room()
+    room.yaws_deg = np.array([180.0])  # facing the window: x in [1.5, 2.5] is column 512 -+ 36
+    rng = np.random.default_rng(0)
+    look = make_look(room, rng, painted_open_doors=0.0)
+    add_home_light(room, look, rng)
+    _flat_look(look, rng, wall=0.5, floor=0.2)
+    look.decals[0] = np.full((8, 8, 3), 3.0, np.float32)
+    look.light.window_power = np.zeros_like(look.light.window_power)
+    look.light.sun, look.light.sun_map = [], None
+    look.light.bloom = 0.3
+    images = []
+    for bloom in (0.0, 0.3):
+        look.light.bloom = bloom
+        gray = cv2.cvtColor(
+            render_panorama(room, look, 0, (1024, 512), np.random.default_rng(1)), cv2.COLOR_BGR2GRAY
+        )
+        images.append(gray.astype(np.float32))
+    row = int(512 / 2 + 512 / np.pi * np.arctan(0.1 / 2.2))  # 0.9 above the floor, on the window's wall
+    assert images[0][row, 505:520].min() > 245  # the window is white
+    beside = np.r_[462:470, 555:563]  # the wall 0.1 to 0.2 beyond the window's sides
+    assert np.mean(images[1][row, beside] - images[0][row, beside]) > 8
+    assert np.abs(images[1][row, 100:200] - images[0][row, 100:200]).mean() < 3  # far away: no glow

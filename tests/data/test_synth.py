@@ -389,22 +389,29 @@ def test_rooms_world_is_pinned() -> None:
     assert int(rng.integers(1 << 30)) == 235139356
 
 
-def _sun_room():
-    """A 4 x 3 room, a window in its wall y = 0 (x in [1.5, 2.5], 0.5 to 1.3 high), a camera at (2, 2.2)."""
-    from gprcli.data.synth_rooms import Room, WallFeature
+def _one_room(poly, feature, camera, yaw_deg: float = 0.0):
+    """A room of one partial room with one wall feature and one camera."""
+    from gprcli.data.synth_rooms import Room
 
-    poly = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0], [0.0, 3.0]])
     return Room(
         complete=poly,
         partials=[poly],
         cut=None,
         ceiling=1.7,
         camera_m=1.5,
-        cameras=np.array([[2.0, 2.2]]),
-        yaws_deg=np.array([0.0]),
+        cameras=np.array([camera], dtype=np.float64),
+        yaws_deg=np.array([yaw_deg]),
         camera_partial=np.array([0]),
-        features=[WallFeature("window", 0, 1.5, 2.5, 0.5, 1.3)],
+        features=[feature],
     )
+
+
+def _sun_room():
+    """A 4 x 3 room, a window in its wall y = 0 (x in [1.5, 2.5], 0.5 to 1.3 high), a camera at (2, 2.2)."""
+    from gprcli.data.synth_rooms import WallFeature
+
+    poly = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0], [0.0, 3.0]])
+    return _one_room(poly, WallFeature("window", 0, 1.5, 2.5, 0.5, 1.3), (2.0, 2.2))
 
 
 def _floor_points(room, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -458,20 +465,11 @@ def test_sun_patch_lights_the_floor_inside_the_projected_window_only() -> None:
 def test_sun_patch_is_clipped_by_the_room() -> None:
     """In an L-shaped room the beam that would reach the other arm crosses a wall: no light there."""
     from gprcli.data.synth_light import SunPatch, sun_floor_map
-    from gprcli.data.synth_rooms import Room, WallFeature
+    from gprcli.data.synth_rooms import WallFeature
 
     poly = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 2.0], [2.0, 2.0], [2.0, 4.0], [0.0, 4.0]])
-    room = Room(
-        complete=poly,
-        partials=[poly],
-        cut=None,
-        ceiling=1.7,
-        camera_m=1.5,
-        cameras=np.array([[1.0, 1.0]]),
-        yaws_deg=np.zeros(1),
-        camera_partial=np.zeros(1, int),
-        features=[WallFeature("window", 1, 0.5, 1.5, 0.5, 1.5)],  # the wall x = 4, y in [0.5, 1.5]
-    )
+    window = WallFeature("window", 1, 0.5, 1.5, 0.5, 1.5)  # the wall x = 4, y in [0.5, 1.5]
+    room = _one_room(poly, window, (1.0, 1.0))
     travel = np.array([-0.8, 0.6])
     sun_map, origin = sun_floor_map(room, [SunPatch(0, travel, 0.3, 2.0)], 128.0)
 
@@ -491,20 +489,11 @@ def test_casing_frames_the_door() -> None:
     """A trim a few centimetres wide is painted beside and above a door and nowhere else."""
     from gprcli.data.synth_light import add_home_light
     from gprcli.data.synth_render import make_look, render_panorama
-    from gprcli.data.synth_rooms import Room, WallFeature
+    from gprcli.data.synth_rooms import WallFeature
 
     poly = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0], [0.0, 3.0]])
-    room = Room(
-        complete=poly,
-        partials=[poly],
-        cut=None,
-        ceiling=1.7,
-        camera_m=1.5,
-        cameras=np.array([[2.0, 1.5]]),
-        yaws_deg=np.array([180.0]),  # facing -y: the door is at the image centre
-        camera_partial=np.array([0]),
-        features=[WallFeature("door", 0, 1.5, 2.5, 0.0, 1.4)],
-    )
+    # facing -y: the door is at the image centre
+    room = _one_room(poly, WallFeature("door", 0, 1.5, 2.5, 0.0, 1.4), (2.0, 1.5), yaw_deg=180.0)
     rng = np.random.default_rng(0)
     look = make_look(room, rng, painted_open_doors=0.0)
     add_home_light(room, look, rng)

@@ -26,6 +26,7 @@ from shapely.geometry import box as shapely_box
 
 from gprcli.data.synth_rooms import (
     Box,
+    FeatureSizes,
     Room,
     WallFeature,
     _free,
@@ -35,6 +36,7 @@ from gprcli.data.synth_rooms import (
     _split,
     _vertices,
     footprint_shape,
+    place_on_walls,
 )
 from gprcli.geometry.polygon import polygon_edges
 
@@ -208,6 +210,16 @@ class _Space:
         return [(f.w0, f.w1) for f in self.features if f.edge == k]
 
 
+# The homes world's closed doors, windows and pictures: taller windows, more room between features.
+HOME_FEATURES = FeatureSizes(
+    widths=(("door", 0.7, 0.95), ("window", 0.6, 2.4), ("picture", 0.3, 1.1)),
+    window_sill=(0.3, 1.1),
+    window_height=(0.8, 1.8),
+    window_head=0.12,
+    gap=0.12,
+)
+
+
 def _decorate(rng: np.random.Generator, space: _Space, hallway: bool) -> None:
     """Closed doors, windows and pictures on the free parts of a space's walls (metres, in place)."""
     _, vec = polygon_edges(space.verts)
@@ -218,29 +230,8 @@ def _decorate(rng: np.random.Generator, space: _Space, hallway: bool) -> None:
         + ["window"] * (0 if small or hallway else int(rng.integers(0, 4)))
         + ["picture"] * int(rng.integers(0, 2 if small else 4))
     )
-    for kind in plan:
-        width = {
-            "door": rng.uniform(0.7, 0.95),
-            "window": rng.uniform(0.6, 2.4),
-            "picture": rng.uniform(0.3, 1.1),
-        }[kind]
-        for _ in range(10):
-            k = int(rng.integers(len(lengths)))
-            if lengths[k] < width + 0.25:
-                continue
-            a = rng.uniform(0.1, lengths[k] - width - 0.1)
-            if not _free(space.taken(k), a, a + width, 0.12):
-                continue
-            if kind == "door":
-                z0, z1 = 0.0, min(rng.uniform(1.95, 2.15), space.ceiling - 0.1)
-            elif kind == "window":
-                z0 = rng.uniform(0.3, 1.1)
-                z1 = min(space.ceiling - 0.12, z0 + rng.uniform(0.8, 1.8))
-            else:
-                z0 = rng.uniform(1.1, 1.5)
-                z1 = min(space.ceiling - 0.2, z0 + rng.uniform(0.3, 0.9))
-            space.features.append(WallFeature(kind, k, float(a), float(a + width), float(z0), float(z1)))
-            break
+    taken = [space.taken(k) for k in range(len(lengths))]
+    space.features += place_on_walls(rng, plan, lengths, space.ceiling, taken, HOME_FEATURES)
 
 
 def _attach(

@@ -279,37 +279,47 @@ def _free(intervals: list[tuple[float, float]], a: float, b: float, gap: float) 
     return all(b + gap <= lo or a - gap >= hi for lo, hi in intervals)
 
 
-def _place_features(rng: np.random.Generator, verts: np.ndarray, ceiling_m: float) -> list[WallFeature]:
-    """Doors, windows, openings and pictures on the complete polygon's edges (metres)."""
-    _, vec = polygon_edges(verts)
-    lengths = np.linalg.norm(vec, axis=1)
-    taken: list[list[tuple[float, float]]] = [[] for _ in lengths]
-    out: list[WallFeature] = []
-    plan = (
-        ["door"] * int(rng.integers(0, 4))
-        + ["window"] * int(rng.integers(0, 4))
-        + ["opening"] * int(rng.random() < 0.25)
-        + ["picture"] * int(rng.integers(0, 4))
+@dataclass(frozen=True)
+class FeatureSizes:
+    """Sizes (metres) of the features :func:`place_on_walls` draws: the width range of each kind (every
+    kind listed draws its width at every placement, in this order, so the random stream depends on the
+    kinds), a window's sill height and height ranges and its least distance below the ceiling, and the
+    least gap between two features on one wall."""
+
+    widths: tuple[tuple[str, float, float], ...] = (
+        ("door", 0.7, 0.95), ("window", 0.6, 2.2), ("opening", 0.9, 2.0), ("picture", 0.3, 1.1),
     )
+    window_sill: tuple[float, float] = (0.4, 1.1)
+    window_height: tuple[float, float] = (0.8, 1.6)
+    window_head: float = 0.15
+    gap: float = 0.1
+
+
+def place_on_walls(
+    rng: np.random.Generator,
+    plan: list[str],
+    lengths: np.ndarray,
+    ceiling_m: float,
+    taken: list[list[tuple[float, float]]],
+    sizes: FeatureSizes = FeatureSizes(),
+) -> list[WallFeature]:
+    """Features of the kinds in ``plan``, each on a random wall (of ``lengths``) where it fits clear of the
+    intervals ``taken`` on that wall (which it extends, in place); up to 10 tries each, then skipped."""
+    out: list[WallFeature] = []
     for kind in plan:
-        width = {
-            "door": rng.uniform(0.7, 0.95),
-            "window": rng.uniform(0.6, 2.2),
-            "opening": rng.uniform(0.9, 2.0),
-            "picture": rng.uniform(0.3, 1.1),
-        }[kind]
+        width = {name: rng.uniform(lo, hi) for name, lo, hi in sizes.widths}[kind]
         for _ in range(10):
             k = int(rng.integers(len(lengths)))
             if lengths[k] < width + 0.25:
                 continue
             a = rng.uniform(0.1, lengths[k] - width - 0.1)
-            if not _free(taken[k], a, a + width, 0.1):
+            if not _free(taken[k], a, a + width, sizes.gap):
                 continue
             if kind == "door":
                 z0, z1 = 0.0, min(rng.uniform(1.95, 2.15), ceiling_m - 0.1)
             elif kind == "window":
-                z0 = rng.uniform(0.4, 1.1)
-                z1 = min(ceiling_m - 0.15, z0 + rng.uniform(0.8, 1.6))
+                z0 = rng.uniform(*sizes.window_sill)
+                z1 = min(ceiling_m - sizes.window_head, z0 + rng.uniform(*sizes.window_height))
             elif kind == "opening":
                 z0, z1 = 0.0, min(rng.uniform(2.0, ceiling_m + 0.3), ceiling_m)
             else:
@@ -319,6 +329,19 @@ def _place_features(rng: np.random.Generator, verts: np.ndarray, ceiling_m: floa
             out.append(WallFeature(kind, k, float(a), float(a + width), float(z0), float(z1)))
             break
     return out
+
+
+def _place_features(rng: np.random.Generator, verts: np.ndarray, ceiling_m: float) -> list[WallFeature]:
+    """Doors, windows, openings and pictures on the complete polygon's edges (metres)."""
+    _, vec = polygon_edges(verts)
+    lengths = np.linalg.norm(vec, axis=1)
+    plan = (
+        ["door"] * int(rng.integers(0, 4))
+        + ["window"] * int(rng.integers(0, 4))
+        + ["opening"] * int(rng.random() < 0.25)
+        + ["picture"] * int(rng.integers(0, 4))
+    )
+    return place_on_walls(rng, plan, lengths, ceiling_m, [[] for _ in lengths])
 
 
 def _place_boxes(

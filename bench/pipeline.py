@@ -1,7 +1,8 @@
 """Benchmark: seconds per stage of one pair, warm, and a whole cold `gpr register` process.
 
 Stages marked (gprnet) run only for ``--method gprnet``, (auto) only for the default ``auto``; the two
-warm totals add the stages each method runs.
+warm totals add the stages each method runs. The appearance cue runs only for pairs whose geometric
+evidence is weak (:func:`gprcli.registration.verifier.confidence`): a third total adds it to ``auto``'s.
 
 ``python bench/pipeline.py [--weights W] [--repeat 5] [--threads 2] [A B]`` (default pair:
 examples/pair1). Each stage is timed over --repeat runs after one warm-up and the median is printed;
@@ -55,6 +56,7 @@ def main() -> None:
         verifier_proposals,
     )
     from gprcli.registration import register_prediction
+    from gprcli.registration.appearance import describe, describer, similarity
     from gprcli.registration.verifier import verify
     from gprcli.sift import match_panoramas, register_sift
 
@@ -93,6 +95,12 @@ def main() -> None:
     rows.append(("verifier (hypotheses, cues)", t))
     for name in ("SIFT features + matches", "SIFT upright RANSAC (a proposal)", "verifier (hypotheses, cues)"):
         only[name] = "auto"
+    start = time.perf_counter()
+    describing = describer()
+    rows.append(("appearance network load", time.perf_counter() - start))
+    t, _ = timed(lambda: similarity(describe(describing, fa), describe(describing, fb)), args.repeat)
+    rows.append(("appearance cue (both images)", t))
+    only["appearance network load"] = only["appearance cue (both images)"] = "weak pairs"
     pose = reg.a_from_b if reg.ok else Pose.identity()
     t, plan = timed(lambda: fuse([la, lb], [Pose.identity(), pose]), args.repeat)
     rows.append(("fusion", t))
@@ -100,6 +108,7 @@ def main() -> None:
         t, _ = timed(lambda: write_all(plan, Path(tmp) / "room.obj"), args.repeat)
     rows.append(("exports (obj, svg, dxf, json)", t))
     warm = {m: sum(v for k, v in rows[1:] if only.get(k, m) == m) for m in ("gprnet", "auto")}
+    warm["auto, weak evidence"] = warm["auto"] + dict(rows)["appearance cue (both images)"]
     cold = []
     cmd = [sys.executable, "-m", "gprcli.cli", "register", str(a), str(b)]
     if args.weights:

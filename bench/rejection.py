@@ -48,8 +48,11 @@ def main() -> None:
     from gprcli.sift import extract_features
 
     default = VerifierConfig()
+    # The threshold off, and the appearance consulted for every pair (not only where it can change the
+    # outcome at the default threshold), so that every row of the table is exact.
     estimator = Estimator(args.method, args.weights,
-                          verifier_config=dataclasses.replace(default, min_confidence=0.0))
+                          verifier_config=dataclasses.replace(default, min_confidence=0.0,
+                                                              appearance_below=math.inf))
     panos = load_root(Path(args.data))
     cache = {}
 
@@ -77,8 +80,10 @@ def main() -> None:
         conf = reg.confidence if reg.ok else 0.0
         hyps = reg.extra.get("hypotheses", [])
         best = max(hyps, key=lambda h: h["score"]) if hyps else {}
+        looks = reg.extra.get("appearance_similarity")
         print(f"  margin {reg.extra.get('margin', 0):.2f} matches {reg.correspondences} "
-              f"inliers {best.get('bearing_inliers', 0)} agreement {best.get('agreement', 0):.3f}", file=sys.stderr)
+              f"inliers {best.get('bearing_inliers', 0)} agreement {best.get('agreement', 0):.3f} "
+              f"appearance {'-' if looks is None else f'{looks:.3f}'}", file=sys.stderr)
         return reg, conf
 
     same = []

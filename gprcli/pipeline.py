@@ -35,6 +35,7 @@ from gprcli.geometry.pose import Pose
 from gprcli.image import read_panorama, resize_panorama
 from gprcli.layout import Layout, LayoutConfig, layout_from_boundaries
 from gprcli.registration import RansacConfig, Registration, register_prediction
+from gprcli.registration.appearance import AppearanceCue
 from gprcli.registration.verifier import VerifierConfig
 from gprcli.types import Prediction
 
@@ -199,6 +200,7 @@ class Estimator:
         self.ransac_config = ransac_config
         self.refine = refine
         self.verifier_config = verifier_config
+        self.appearance = AppearanceCue(verifier_config.appearance)
         self._loader: threading.Thread | None = None
         if model is not None:
             self.__dict__["model"] = model  # an in-memory network (e.g. during training)
@@ -320,7 +322,8 @@ class Estimator:
             config = dataclasses.replace(config, agreement_weight=0.0, consistent_agreement_weight=0.0,
                                          network_translation=False)
         registration = verify(layout_a, layout_b, prediction, wall_frames, matches, proposals, config,
-                              self.ransac_config, self.method, vote)
+                              self.ransac_config, self.method, vote,
+                              lambda: self.appearance.similarity(full_a, full_b))
         return PairEstimate(layout_a, layout_b, prediction, registration)
 
 

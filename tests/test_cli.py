@@ -49,7 +49,7 @@ def test_register_writes_pose_json(pair, tiny_weights, oracle_predict, tmp_path)
     doc = json.loads(out.read_text())
     assert doc["format"] == "gpr-pose/1" and doc["status"] == "ok" and doc["method"] == "auto"
     assert doc["rotation_from"] and doc["translation_from"] in ("bearings", "gprnet")  # auto says which cue
-    assert doc["hypotheses"] >= 1 and doc["margin"] > 0
+    assert doc["hypotheses"] >= 1 and doc["margin"] > 0 and "appearance_similarity" in doc
     rot = doc["a_from_b"]["rotation_deg"]
     assert abs((rot - pair.a_from_b.rotation_deg + 180) % 360 - 180) < 1.0
     np.testing.assert_allclose(doc["a_from_b"]["translation"], pair.a_from_b.translation, atol=0.05)
@@ -222,6 +222,19 @@ def test_unknown_method_and_mesh_suffix(pair, tiny_weights, tmp_path):
     assert invoke("register", pair.a.image_path, pair.b.image_path, "--method", "magic").exit_code == 2
     result = invoke("reconstruct", pair.a.image_path, pair.b.image_path, "-o", tmp_path / "room.stl")
     assert result.exit_code == 2 and ".obj" in result.output
+
+
+def test_register_refuses_two_real_rooms_that_look_different(zind_sample, tmp_path):
+    """A pantry (pano_13) against a closet (pano_29) of the sample: 5 SIFT matches fit a pose by
+    chance, and the appearance says the rooms differ."""
+    panos = zind_sample / "000" / "panos"
+    out = tmp_path / "pose.json"
+    result = invoke("register", panos / "floor_01_partial_room_03_pano_13.jpg",
+                    panos / "floor_01_partial_room_02_pano_29.jpg", "-o", out)
+    assert result.exit_code == 3, result.output
+    doc = json.loads(out.read_text())
+    assert doc["status"] == "failed" and "do not look like one room" in doc["reason"]
+    assert doc["appearance_similarity"] < 0.6
 
 
 def test_eval_oracle_on_the_zind_sample(zind_sample, tmp_path):

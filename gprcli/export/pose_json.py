@@ -41,6 +41,7 @@ def pose_document(registration: Registration, a: str, b: str, camera_height_m: f
         doc["rotation_from"] = reg.extra["rotation_from"]
         doc["translation_from"] = reg.extra["translation_from"]
         doc["margin"] = reg.extra["margin"]
+        doc["appearance_similarity"] = reg.extra.get("appearance_similarity")  # None: not consulted
         doc["hypotheses"] = len(reg.extra["hypotheses"])
     if "manhattan" in reg.extra:  # the network's pose refined with the images (pipeline.refine_with_images)
         doc["rotation_snapped"] = bool(reg.extra["manhattan"]["snapped"])

@@ -15,14 +15,18 @@ For each rotation (:mod:`gprcli.registration.hypotheses`):
    network's own confidence (:func:`network_vote`).
 
 The best-scored pose wins. Its confidence is the logistic of the margin over the
-best hypothesis of another rotation (:func:`confidence_from_margin`): two rotations the evidence cannot
-tell apart, or a pair whose best pose fewer than ``min_bearing_inliers`` SIFT matches fit (no shared
-evidence: a blank image, two different rooms), is reported as failed instead of guessed.
+best hypothesis of another rotation (:func:`confidence_from_margin`), less the appearance cue's evidence
+where the panoramas do not look like one room (:mod:`gprcli.registration.appearance`; consulted only
+where the geometric evidence is not decisive, :func:`confidence`). Two rotations the evidence cannot tell
+apart, two views that look like different rooms and share little geometric evidence, or a pair whose best
+pose fewer than ``min_bearing_inliers`` SIFT matches fit (no shared evidence: a blank image), is reported
+as failed instead of guessed.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -30,6 +34,7 @@ import numpy as np
 
 from gprcli.geometry.pose import Pose, wrap_degrees
 from gprcli.layout import Layout
+from gprcli.registration.appearance import AppearanceConfig, log_odds
 from gprcli.registration.bearings import BearingConfig, BearingFit, directions_given_rotations, inliers_at
 from gprcli.registration.hypotheses import Hypothesis, HypothesisConfig, rotation_hypotheses
 from gprcli.registration.network import match_points, translation_given_rotation
@@ -69,6 +74,10 @@ class VerifierConfig:
             ramps from none to full.
         margin_scale: the margin (in score units) at which the confidence is 0.73 (logistic of 1).
         margin_offset: the margin at which it is 0.5.
+        appearance: settings of the appearance cue.
+        appearance_below: the appearance is consulted where the geometric log-odds
+            (``(margin - margin_offset) / margin_scale``) are below this: the default, the cue's
+            ``max_penalty``, is where it can no longer bring the confidence under 0.5.
         min_confidence: below it the pair is reported as failed.
     """
 
@@ -86,6 +95,8 @@ class VerifierConfig:
     network_confidence: tuple[float, float] = (0.25, 0.5)
     margin_scale: float = 2.0
     margin_offset: float = 2.0
+    appearance: AppearanceConfig = field(default_factory=AppearanceConfig)
+    appearance_below: float = 6.0
     min_confidence: float = 0.5
 
 
@@ -148,9 +159,29 @@ def score(evidence: Evidence, agreement_weight: float, vote: float = 0.0) -> flo
     return evidence.bearing_inliers + agreement_weight * evidence.agreement + vote
 
 
+def _logistic(x: float) -> float:
+    return float(1.0 / (1.0 + math.exp(-x))) if x > -700.0 else 0.0
+
+
 def confidence_from_margin(margin: float, config: VerifierConfig) -> float:
     """Logistic of (margin - offset) / scale, in (0, 1)."""
-    return float(1.0 / (1.0 + math.exp(-(margin - config.margin_offset) / config.margin_scale)))
+    return _logistic((margin - config.margin_offset) / config.margin_scale)
+
+
+def confidence(margin: float, appearance: Callable[[], float] | None, config: VerifierConfig = VerifierConfig()
+               ) -> tuple[float, float | None]:
+    """The winner's confidence: the logistic of the geometric log-odds (:func:`confidence_from_margin`)
+    plus the appearance cue's (:func:`~gprcli.registration.appearance.log_odds`, at most 0).
+
+    ``appearance`` gives the pair's similarity when called; it is called only where the geometric log-odds
+    are under ``config.appearance_below`` (describing a panorama costs a network pass). Returns the
+    confidence and the similarity (None where not consulted).
+    """
+    geometric = (margin - config.margin_offset) / config.margin_scale
+    if appearance is None or geometric >= config.appearance_below:
+        return _logistic(geometric), None
+    value = appearance()
+    return _logistic(geometric + log_odds(value, config.appearance)), value
 
 
 def gather_evidence(
@@ -237,6 +268,7 @@ def verify(
     ransac: RansacConfig = RansacConfig(),
     method: str = "auto",
     network: tuple[float, float] | None = None,
+    appearance: Callable[[], float] | None = None,
 ) -> Registration:
     """Register B to A from the hypotheses and the evidence (the module docstring).
 
@@ -247,11 +279,15 @@ def verify(
         proposals: other methods' rotations (degrees) by name, see :func:`rotation_hypotheses`.
         network: the network's own registration as (rotation in degrees, confidence), for
             :func:`network_vote`; None: no vote.
+        appearance: gives the two panoramas' appearance similarity when called
+            (:meth:`~gprcli.registration.appearance.AppearanceCue.similarity`), for :func:`confidence`;
+            None: the cue is silent.
     Returns:
         The winner as a :class:`Registration` (inliers: its SIFT inliers; correspondences: the tentative
         matches), or failed with the reason when its confidence is under ``min_confidence``.
         ``extra["hypotheses"]`` lists every hypothesis' evidence, ``extra["margin"]`` the winner's margin,
-        ``extra["rotation_from"]`` / ``extra["translation_from"]`` which cue gave each part of its pose.
+        ``extra["rotation_from"]`` / ``extra["translation_from"]`` which cue gave each part of its pose,
+        ``extra["appearance_similarity"]`` the appearance similarity (None where not consulted).
     """
     hypotheses = rotation_hypotheses(*frames, proposals, config.hypotheses)
     evidence = gather_evidence(hypotheses, layout_a, layout_b, prediction, matches, config, ransac)
@@ -259,25 +295,30 @@ def verify(
     scores = [score(e, weight, network_vote(e.pose.rotation_deg, network, config)) for e in evidence]
     best, margin = choose(evidence, scores, config)
     winner = evidence[best]
-    confidence = confidence_from_margin(margin, config)
+    value, looks = confidence(margin, appearance, config)
     tentative = 0 if matches is None else len(matches)
     extra = {"hypotheses": [e.to_dict(x) for e, x in zip(evidence, scores, strict=True)], "margin": margin,
              "layout_weight": weight,
              "rotation_from": winner.hypothesis.source, "translation_from": winner.translation_source,
-             "verifier_confidence": confidence, "translation_scale_known": True}
+             "verifier_confidence": value, "appearance_similarity": looks, "translation_scale_known": True}
     consistent = max(e.agreement for e in evidence) >= config.consistency[0]
     if config.require_evidence and winner.bearing_inliers < config.min_bearing_inliers and not consistent:
         reason = (f"the images share too little evidence: {winner.bearing_inliers} of {tentative} SIFT matches fit "
                   f"the best pose ({config.min_bearing_inliers} needed) and the layouts do not fit each other")
         return Registration.failed(reason, method, tentative, **extra)
-    if confidence < config.min_confidence:
-        reason = (f"the image evidence does not decide the rotation (best {winner.pose.rotation_deg:.1f} deg "
-                  f"with {winner.bearing_inliers} of {tentative} SIFT matches, margin {margin:.1f}; "
-                  f"confidence {confidence:.2f} < {config.min_confidence:.2f})")
-        failed = Registration.failed(reason, method, tentative, **extra)
-        return failed
-    return Registration("ok", winner.pose, "", winner.bearing_inliers, tentative, confidence, method, extra)
+    if value < config.min_confidence:
+        if confidence_from_margin(margin, config) >= config.min_confidence:
+            reason = (f"the panoramas do not look like one room (appearance similarity {looks:.2f} < "
+                      f"{config.appearance.neutral:.2f}) and too little geometry says they are: "
+                      f"{winner.bearing_inliers} of {tentative} SIFT matches fit the best pose, margin "
+                      f"{margin:.1f}; confidence {value:.2f} < {config.min_confidence:.2f}")
+        else:
+            reason = (f"the image evidence does not decide the rotation (best {winner.pose.rotation_deg:.1f} deg "
+                      f"with {winner.bearing_inliers} of {tentative} SIFT matches, margin {margin:.1f}; "
+                      f"confidence {value:.2f} < {config.min_confidence:.2f})")
+        return Registration.failed(reason, method, tentative, **extra)
+    return Registration("ok", winner.pose, "", winner.bearing_inliers, tentative, value, method, extra)
 
 
-__all__ = ["VerifierConfig", "Evidence", "layout_weight", "network_vote", "score", "confidence_from_margin", "gather_evidence",
-           "choose", "verify"]
+__all__ = ["VerifierConfig", "Evidence", "layout_weight", "network_vote", "score", "confidence_from_margin",
+           "confidence", "gather_evidence", "choose", "verify"]

@@ -187,3 +187,16 @@ def test_layout_weight_grows_with_how_well_the_layouts_fit():
     assert layout_weight([evidence(0.3), evidence(0.75)], config) == pytest.approx(2.0)
     assert layout_weight([evidence(0.875)], config) == pytest.approx(27.0)
     assert layout_weight([evidence(0.5), evidence(0.99)], config) == pytest.approx(52.0)
+
+
+def test_panoramas_that_look_like_different_rooms_fail_where_the_geometry_is_weak(square_pair):
+    layout_a, layout_b, pred, image_a, image_b = square_pair
+    frames = (manhattan_frame(image_a), manhattan_frame(image_b))
+    matches = match_panoramas(image_a, image_b)
+    weak = VerifierConfig(margin_scale=1e4, appearance_below=math.inf)  # geometric confidence just over 0.5
+    assert verify(layout_a, layout_b, pred, frames, matches, config=weak).ok
+    reg = verify(layout_a, layout_b, pred, frames, matches, config=weak, appearance=lambda: 0.3)
+    assert not reg.ok and "do not look like one room" in reg.reason
+    assert reg.extra["appearance_similarity"] == 0.3
+    strong = verify(layout_a, layout_b, pred, frames, matches, appearance=lambda: 0.3)  # decided by geometry
+    assert strong.ok and strong.extra["appearance_similarity"] is None

@@ -11,7 +11,8 @@ through doorways. Each doorway is a :class:`Link`: the door or opening on each f
 The renderer follows a link (:class:`gprcli.data.synth_render.Portal`); the annotation of a room is its
 own polygon, closed across the doorway, with the door/opening on it, exactly as ZInD annotates.
 Furniture (boxes: random ones, and sofas, beds, cabinets, shelves and kitchen counters against the walls)
-occludes the walls in the images but, as in ZInD, is no part of any annotation.
+occludes the walls in the images but, as in ZInD, is no part of any annotation; so do beams and soffits
+hanging from the ceiling.
 """
 
 from __future__ import annotations
@@ -431,6 +432,52 @@ def _piece(rng: np.random.Generator, piece: str, length: float, ceiling: float) 
     ]
 
 
+BEAM_CHANCE = {"garage": 0.7, "living": 0.45}  # by kind of space; other rooms of 8 m2 and more: 0.25
+
+
+def _ceiling_beams(rng: np.random.Generator, space: _Space) -> list[Box]:
+    """0 to 2 beams or soffits hanging from the ceiling (metres), none in closets and hallways.
+
+    A beam crosses the room from wall to wall along one of its axes (12 to 50 cm deep, 15 to 50 cm wide);
+    a soffit runs along a wall (20 to 45 cm deep, 40 cm to 1.1 m wide). Both end the ceiling's edge in
+    the image the way a doorway's header does, but no part of the room ends there: the annotation runs
+    on, and the network must learn to see past them (the real ZInD garage's beam).
+    """
+    if space.kind in ("closet", "hallway") or space.poly.area < 8.0:
+        return []
+    if rng.random() > BEAM_CHANCE.get(space.kind, 0.25):
+        return []
+    out: list[Box] = []
+    for _ in range(int(rng.choice([1, 2], p=[0.7, 0.3]))):
+        if rng.random() < 0.7:  # a beam across the room
+            inner = space.poly.buffer(-0.6)
+            points = _sample_in(rng, inner, 16) if not inner.is_empty else np.zeros((0, 2))
+            if len(points) == 0:
+                continue
+            axis = np.array([1.0, 0.0]) if rng.random() < 0.5 else np.array([0.0, 1.0])
+            line = shapely.LineString([points[0] - 30.0 * axis, points[0] + 30.0 * axis]).intersection(space.poly)
+            pieces = list(getattr(line, "geoms", [line]))
+            piece = min(pieces, key=lambda g: g.distance(Point(points[0])))
+            a, b = (np.asarray(c, dtype=float) for c in (piece.coords[0], piece.coords[-1]))
+            width, drop = float(rng.uniform(0.15, 0.5)), float(rng.uniform(0.12, 0.5))
+            centre, half_length = (a + b) / 2.0, float(np.linalg.norm(b - a)) / 2.0 - 0.01
+        else:  # a soffit along a wall of at least 1.5 m
+            starts, vectors = polygon_edges(space.verts)
+            long = np.nonzero(np.linalg.norm(vectors, axis=1) >= 1.5)[0]
+            if len(long) == 0:
+                continue
+            k = int(long[rng.integers(len(long))])
+            p, q = starts[k], starts[k] + vectors[k]
+            axis = vectors[k] / np.linalg.norm(vectors[k])
+            inward = np.array([-axis[1], axis[0]])  # counter-clockwise polygon: the interior is on the left
+            width, drop = float(rng.uniform(0.4, 1.1)), float(rng.uniform(0.2, 0.45))
+            centre, half_length = (p + q) / 2.0 + inward * width / 2.0, float(np.linalg.norm(q - p)) / 2.0 - 0.01
+        beam = Box(centre, axis, half_length, width / 2.0, space.ceiling, "beam", space.ceiling - drop)
+        if space.poly.buffer(1e-6).contains(Polygon(beam.footprint())):
+            out.append(beam)
+    return out
+
+
 def _move_cameras(
     rng: np.random.Generator,
     cams: np.ndarray,
@@ -589,13 +636,15 @@ def random_home(rng: np.random.Generator) -> Home:
         fps = [Polygon(b.footprint()).buffer(0.03) for b in fixed]
         bx = fixed + [b for b in bx if not any(Polygon(b.footprint()).intersects(q) for q in fps)]
         bx += _free_standing(rng, sp, cams.reshape(-1, 2), bx)
+        bx += _ceiling_beams(rng, sp)
         boxes_m.append(bx)
     for a, fa, b, fb, _t in links:
         f = spaces[a].features[fa]
         if f.kind != "door" or rng.random() < 0.25:
             continue
         side, feat = (a, f) if rng.random() < 0.6 else (b, spaces[b].features[fb])
-        leaf = _door_leaf(rng, spaces[side], feat, cams_m[side].reshape(-1, 2), boxes_m[side])
+        standing = [b for b in boxes_m[side] if b.kind != "beam"]
+        leaf = _door_leaf(rng, spaces[side], feat, cams_m[side].reshape(-1, 2), standing)
         if leaf is not None:
             boxes_m[side].append(leaf)
 
@@ -650,6 +699,7 @@ def random_home(rng: np.random.Generator) -> Home:
                         b.half_depth * unit,
                         b.height * unit,
                         b.kind,
+                        b.bottom * unit,
                     )
                     for b in bxs
                 ],

@@ -86,7 +86,7 @@ def make_look(room: Room, rng: np.random.Generator, painted_open_doors: float = 
         floor=tex.mip_pyramid(floor_img),
         floor_tile=floor_tile_m * unit,
         floor_angle=math.radians(room.axis_deg + float(rng.choice([0.0, 90.0]))),
-        ceiling=tex.mip_pyramid(tex.ceiling_texture(rng, TEX)),
+        ceiling=tex.mip_pyramid(ceiling := tex.ceiling_texture(rng, TEX)),
         ceiling_tile=rng.uniform(1.0, 2.0) * unit,
         skirting=np.asarray(skirting, np.float32),
         skirting_height=(rng.uniform(0.06, 0.14) * unit) if rng.random() < 0.85 else 0.0,
@@ -96,8 +96,16 @@ def make_look(room: Room, rng: np.random.Generator, painted_open_doors: float = 
         ambient=float(rng.uniform(0.6, 0.9)),
         decals=decals,
         emissive=emissive,
-        box_textures=[tex.box_texture(rng) for _ in room.boxes],
+        box_textures=[_box_texture(rng, b, ceiling) for b in room.boxes],
     )
+
+
+def _box_texture(rng: np.random.Generator, box, ceiling: np.ndarray) -> np.ndarray:
+    """A box's material (:func:`~gprcli.data.synth_textures.box_texture`); a beam or soffit is mostly
+    finished like the ceiling it hangs from, else wood."""
+    if box.kind == "beam" and rng.random() < 0.75:
+        return cv2.resize(ceiling[:64, :64], (64, 64)) * np.float32(rng.uniform(0.9, 1.02))
+    return tex.box_texture(rng)
 
 
 def cast_walls(
@@ -562,10 +570,17 @@ def _render_box(
     tout_c = tout[cols].astype(np.float32)
     y_in = tin_c[None, :] * tan_lat[:, None]
     top_y = np.float32(bx.height - 1.0)
-    side = (y_in >= -1.0) & (y_in <= top_y)
+    bottom_y = np.float32(bx.bottom - 1.0)
+    side = (y_in >= bottom_y) & (y_in <= top_y)
     with np.errstate(divide="ignore", invalid="ignore"):
         t_top = top_y / tan_lat[:, None]
     top = (y_in > top_y) & (t_top >= tin_c[None]) & (t_top <= tout_c[None]) & (tan_lat[:, None] < 0)
+    if bx.bottom > 0.0:  # a hanging box's underside, seen from below (it shades like a top)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_bottom = bottom_y / tan_lat[:, None]
+        top = top | ((y_in < bottom_y) & (t_bottom >= tin_c[None]) & (t_bottom <= tout_c[None])
+                     & (tan_lat[:, None] > 0))
+        t_top = np.where(tan_lat[:, None] > 0, t_bottom, t_top)
     depth = np.where(side, tin_c[None], np.where(top, t_top, np.inf)).astype(np.float32)
     hit = (side | top) & (depth < box_depth[:, cols])
     if not hit.any():

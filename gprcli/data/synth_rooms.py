@@ -53,15 +53,17 @@ class WallFeature:
 
 @dataclass(frozen=True)
 class Box:
-    """A furniture box standing on the floor: footprint centre (2,), unit axis (2,) along its length,
-    half sizes along that axis and across it, and its height (camera heights)."""
+    """A furniture box: footprint centre (2,), unit axis (2,) along its length, half sizes along that axis
+    and across it, and its top's height above the floor (camera heights). It stands on the floor, or, with
+    ``bottom`` above 0, hangs from the ceiling down to that height (a beam, a soffit)."""
 
     centre: np.ndarray
     axis: np.ndarray
     half_length: float
     half_depth: float
     height: float
-    kind: str = "furniture"  # or "leaf": an open door's leaf
+    kind: str = "furniture"  # or "leaf": an open door's leaf; "beam": hanging from the ceiling
+    bottom: float = 0.0
 
     def footprint(self) -> np.ndarray:
         """(4, 2) footprint corners, counter-clockwise."""

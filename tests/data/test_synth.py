@@ -13,7 +13,7 @@ from shapely.geometry import Polygon
 from gprcli.data.synth import synthesize, tour_id
 from gprcli.data.synth_rooms import random_room, visibility_polygon
 from gprcli.errors import InputError
-from gprcli.geometry.equirect import column_centres, depth_to_boundary_v, v_to_row
+from gprcli.geometry.equirect import column_centres, depth_to_boundary_v, lat_to_v, v_to_row
 from gprcli.geometry.polygon import horizon_depth
 
 SIZE = (256, 128)
@@ -527,7 +527,7 @@ def test_home_furniture_is_not_in_the_layout() -> None:
     from gprcli.data.synth_homes import random_home
     from gprcli.data.synth_rooms import pano_annotations
 
-    counters = shelves = sofas = 0
+    counters = shelves = sofas = beams = 0
     for i in range(30):
         home = random_home(np.random.default_rng([5, i]))
         for room in home.rooms:
@@ -536,6 +536,10 @@ def test_home_furniture_is_not_in_the_layout() -> None:
             for b in room.boxes:
                 fp = Polygon(b.footprint())
                 assert poly.contains(fp)
+                if b.kind == "beam":  # hanging from the ceiling, above every camera
+                    assert b.height == pytest.approx(room.ceiling) and 1.0 < b.bottom < b.height
+                    beams += 1
+                    continue
                 for c in room.cameras:
                     assert fp.distance(Polygon([c, c + 1e-9, c + [0, 1e-9]]).centroid) >= 0.29 / m
                 counters += abs(b.height * m - 0.9) < 0.05 and abs(2 * b.half_depth * m - 0.6) < 0.06
@@ -546,7 +550,50 @@ def test_home_furniture_is_not_in_the_layout() -> None:
             paths = [f"p{j}.jpg" for j in range(len(room.cameras))]
             bare = dataclasses.replace(room, boxes=[])
             assert pano_annotations(room, paths) == pano_annotations(bare, paths)
-    assert counters >= 3 and shelves >= 3 and sofas >= 3
+    assert counters >= 3 and shelves >= 3 and sofas >= 3 and beams >= 3
+
+
+def test_a_beam_hides_only_the_ceiling_side_and_leaves_the_annotation() -> None:
+    """A beam across a room hangs above the camera: with it the picture changes above the horizon only,
+    the beam's underside is where it hangs, and the annotation is the same."""
+    import dataclasses
+
+    from gprcli.data.synth import home_looks, render_home
+    from gprcli.data.synth_homes import Home
+    from gprcli.data.synth_rooms import Box, Room
+
+    square = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0]])
+    # A beam along x at y = 3 (0.3 wide), from 1.6 down to 1.4 camera heights; the camera at (2, 1.5)
+    # looks along +y (yaw 0: the image centre column) and sees its underside 1.5 ahead, 0.4 above.
+    beam = Box(np.array([2.0, 3.0]), np.array([1.0, 0.0]), 1.99, 0.15, 1.6, "beam", 1.4)
+    room = Room(complete=square, partials=[square], cut=None, ceiling=1.6, camera_m=1.5,
+                cameras=np.array([[2.0, 1.5], [1.0, 1.0]]), yaws_deg=np.array([0.0, 0.0]),
+                camera_partial=np.array([0, 0]))
+    size = (512, 256)
+    home = Home(rooms=[dataclasses.replace(room, boxes=[beam])], links=[], camera_m=1.5)
+    rng = np.random.default_rng(0)
+    looks = home_looks(home, rng)
+    for look in looks:
+        _flat_look(look, rng, wall=0.9, floor=0.15)
+        look.box_textures = [np.full((64, 64, 3), 0.2, np.float32)]
+    out = []
+    for boxes in ([], [beam]):
+        variant = Home(rooms=[dataclasses.replace(room, boxes=boxes)], links=[], camera_m=1.5)
+        kept = [dataclasses.replace(look, box_textures=look.box_textures[: len(boxes)]) for look in looks]
+        merger, images = render_home(variant, kept, size, np.random.default_rng(1))
+        pano = merger["complete_room_01"]["partial_room_01"]["pano_1"]
+        pano.pop("checksum")
+        img = cv2.imdecode(np.frombuffer(images[pano["image_path"]], np.uint8), cv2.IMREAD_GRAYSCALE)
+        out.append((pano, img.astype(np.float32)))
+    (bare, plain), (with_beam, beamed) = out
+    assert bare == with_beam
+    changed = np.abs(beamed - plain) > 40
+    assert changed.any() and not changed[size[1] // 2 :].any()
+    # the centre column sees the beam from its near face's top (0.6 up, 1.35 ahead) to its underside's
+    # far edge (0.4 up, 1.65 ahead)
+    rows = np.nonzero(changed[:, size[0] // 2])[0]
+    top, bottom = (v_to_row(lat_to_v(np.arctan2(up, ahead)), size[1]) for up, ahead in ((0.6, 1.35), (0.4, 1.65)))
+    assert abs(rows.min() - top) <= 2.0 and abs(rows.max() - bottom) <= 2.0, (rows.min(), rows.max(), top, bottom)
 
 
 def test_home_tour_layouts_do_not_see_the_furniture() -> None:

@@ -16,7 +16,9 @@ A pair whose best pose too few SIFT matches fit (``VerifierConfig.min_bearing_in
 threshold. It prints, per confidence threshold, the share of each group that the threshold rejects or keeps, and the
 default threshold's row: different-room pairs rejected (of those whose best pose is wrong), the right
 different-room poses kept, contentless pairs rejected, right same-room pairs kept, and wrong same-room
-poses kept. Images are decoded, and their wall directions and SIFT features computed, once.
+poses kept; and how alike the right same-room pairs and the wrong different-room ones look (the appearance
+cue, :mod:`gprcli.registration.appearance`, is consulted for every pair here, so that every row is exact).
+Images are decoded, and their wall directions and SIFT features computed, once.
 """
 
 from __future__ import annotations
@@ -55,6 +57,7 @@ def main() -> None:
                                                               appearance_below=math.inf))
     panos = load_root(Path(args.data))
     cache = {}
+    looks_at = {}  # (key a, key b) -> the pair's appearance similarity
 
     def view(key, image_path=None, array=None):
         if key not in cache:
@@ -84,13 +87,17 @@ def main() -> None:
         print(f"  margin {reg.extra.get('margin', 0):.2f} matches {reg.correspondences} "
               f"inliers {best.get('bearing_inliers', 0)} agreement {best.get('agreement', 0):.3f} "
               f"appearance {'-' if looks is None else f'{looks:.3f}'}", file=sys.stderr)
+        looks_at[key_a[0], key_b[0]] = reg.extra.get("appearance_similarity")
         return reg, conf
 
     same = []
+    looks = {"right same-room": [], "wrong different-room": []}
     for pair in find_pairs(panos):
         reg, conf = confidence((pair.a.key, pair.a.image_path), (pair.b.key, pair.b.image_path))
         right = is_right(reg, pair.a_from_b)
         same.append((conf, right))
+        if right:
+            looks["right same-room"].append(looks_at[pair.a.key, pair.b.key])
         print(f"same      {pair.key:40s} conf {conf:.3f} {'right' if right else 'WRONG'}", file=sys.stderr)
     others = [(a, b) for a, b in combinations(sorted(panos, key=lambda p: p.key), 2)
               if a.floor == b.floor and a.complete_room != b.complete_room]
@@ -100,6 +107,8 @@ def main() -> None:
         reg, conf = confidence((a.key, a.image_path), (b.key, b.image_path))
         right = a.scale == b.scale and is_right(reg, gt_pose(a, b))
         different.append((conf, right))
+        if not right:
+            looks["wrong different-room"].append(looks_at[a.key, b.key])
         print(f"different {a.key} / {b.pano}: conf {conf:.3f}{' right by the floor plan' if right else ''}",
               file=sys.stderr)
     rng = np.random.default_rng(0)
@@ -122,6 +131,11 @@ def main() -> None:
     print(f"{len(same)} same-room pairs ({len(right)} registered right at the best hypothesis), "
           f"{len(different)} different-room pairs ({len(right_different)} registered right by the floor plan), "
           f"{len(contentless)} contentless pairs; method {args.method}")
+    for name, values in looks.items():
+        values = np.array([v for v in values if v is not None])
+        if len(values):
+            print(f"appearance similarity, {name} ({len(values)}): min {values.min():.3f}, 10/50/90th percentile "
+                  + " / ".join(f"{q:.3f}" for q in np.percentile(values, [10, 50, 90])) + f", max {values.max():.3f}")
     print(f"{'threshold':>9} {'different rejected':>19} {'(all different)':>16} {'right different kept':>21} "
           f"{'contentless rejected':>21} {'right kept':>11} {'wrong kept':>11}")
     thresholds = sorted({0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.85, 0.9, default.min_confidence})

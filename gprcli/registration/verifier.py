@@ -173,12 +173,14 @@ def confidence(margin: float, appearance: Callable[[], float] | None, config: Ve
     """The winner's confidence: the logistic of the geometric log-odds (:func:`confidence_from_margin`)
     plus the appearance cue's (:func:`~gprcli.registration.appearance.log_odds`, at most 0).
 
-    ``appearance`` gives the pair's similarity when called; it is called only where the geometric log-odds
-    are under ``config.appearance_below`` (describing a panorama costs a network pass). Returns the
-    confidence and the similarity (None where not consulted).
+    ``appearance`` gives the pair's similarity when called; it is called only where it can decide (describing
+    a panorama costs a network pass): not where the geometric log-odds reach ``config.appearance_below``,
+    nor where the geometric confidence alone is under ``config.min_confidence`` (the pair fails anyway).
+    Returns the confidence and the similarity (None where not consulted).
     """
     geometric = (margin - config.margin_offset) / config.margin_scale
-    if appearance is None or geometric >= config.appearance_below:
+    if (appearance is None or geometric >= config.appearance_below
+            or _logistic(geometric) < config.min_confidence):
         return _logistic(geometric), None
     value = appearance()
     return _logistic(geometric + log_odds(value, config.appearance)), value
@@ -295,17 +297,19 @@ def verify(
     scores = [score(e, weight, network_vote(e.pose.rotation_deg, network, config)) for e in evidence]
     best, margin = choose(evidence, scores, config)
     winner = evidence[best]
-    value, looks = confidence(margin, appearance, config)
     tentative = 0 if matches is None else len(matches)
     extra = {"hypotheses": [e.to_dict(x) for e, x in zip(evidence, scores, strict=True)], "margin": margin,
              "layout_weight": weight,
              "rotation_from": winner.hypothesis.source, "translation_from": winner.translation_source,
-             "verifier_confidence": value, "appearance_similarity": looks, "translation_scale_known": True}
+             "verifier_confidence": confidence_from_margin(margin, config), "appearance_similarity": None,
+             "translation_scale_known": True}
     consistent = max(e.agreement for e in evidence) >= config.consistency[0]
     if config.require_evidence and winner.bearing_inliers < config.min_bearing_inliers and not consistent:
         reason = (f"the images share too little evidence: {winner.bearing_inliers} of {tentative} SIFT matches fit "
                   f"the best pose ({config.min_bearing_inliers} needed) and the layouts do not fit each other")
         return Registration.failed(reason, method, tentative, **extra)
+    value, looks = confidence(margin, appearance, config)
+    extra.update(verifier_confidence=value, appearance_similarity=looks)
     if value < config.min_confidence:
         if confidence_from_margin(margin, config) >= config.min_confidence:
             reason = (f"the panoramas do not look like one room (appearance similarity {looks:.2f} < "

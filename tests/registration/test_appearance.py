@@ -87,4 +87,6 @@ def test_appearance_lowers_a_weak_confidence_and_is_not_consulted_for_a_strong_o
 
     strong = config.margin_offset + config.margin_scale * config.appearance_below
     assert confidence(strong, never, config) == (confidence_from_margin(strong, config), None)
+    failing = config.margin_offset - config.margin_scale  # fails on its geometry alone
+    assert confidence(failing, never, config) == (confidence_from_margin(failing, config), None)
     assert confidence(weak, None, config) == (confidence_from_margin(weak, config), None)

@@ -17,8 +17,9 @@ pair's similarity weighs against a registration whose geometric evidence is weak
    ``scale`` of similarity costs one unit of log-odds of the registration being right, at most
    ``max_penalty``.
 
-On the real ZInD sample (``python bench/rejection.py``) the 18 same-room pairs measured 0.57 to 0.72 and
-the 192 pairs of panoramas of different rooms 0.46 / 0.52 / 0.58 (10th / 50th / 90th percentile).
+On the real ZInD sample (``python bench/rejection.py``) the 17 rightly registered same-room pairs measured
+0.568 to 0.715 (median 0.632), the 14 wrong poses of different rooms that 5 or more SIFT matches fit
+0.422 to 0.623 (median 0.505).
 
 The network loads on first use; :class:`AppearanceCue` keeps each image's description, so a
 reconstruction of many views describes each once.

@@ -432,6 +432,8 @@ def reconstruct_command(
                 {e.registration.reason for e in result.estimates.values() if not e.registration.ok}
             )
             typer.echo(f"registration failed for {names}: {'; '.join(reasons)}")
+            if preview is not None:  # the boundaries and the registered views, to see what went wrong
+                typer.echo(f"wrote {_write_preview(preview, estimator, images, result)}")
             raise typer.Exit(EXIT_FAILED)
         plan = result.plan
         extra = {
@@ -457,15 +459,21 @@ def reconstruct_command(
             wall_thickness=wall_thickness,
         )
         if preview is not None:
-            from gprcli.visualize import reconstruction_figure, write_png
-
-            full = [estimator.read(p) for p in images]
-            written.append(write_png(preview, reconstruction_figure(full, result, plan.names)))
+            written.append(_write_preview(preview, estimator, images, result))
     except GprError as err:
         fail(err)
     _print_plan(plan, result.edges)
     for path in written:
         typer.echo(f"wrote {path}")
+
+
+def _write_preview(path: Path, estimator, images: list[Path], result) -> Path:
+    """The reconstruction's preview PNG (:func:`gprcli.visualize.reconstruction_figure`), views named by
+    their file names."""
+    from gprcli.visualize import reconstruction_figure, write_png
+
+    full = [estimator.read(p) for p in images]
+    return write_png(path, reconstruction_figure(full, result, [p.name for p in images]))
 
 
 def _print_plan(plan, edges) -> None:

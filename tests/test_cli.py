@@ -81,6 +81,15 @@ def test_reconstruct_writes_every_file(pair, tiny_weights, oracle_predict, tmp_p
     assert "m^2" in result.output
 
 
+def test_reconstruct_failure_exits_3_and_still_draws_the_preview(pair, tiny_weights, oracle_predict, tmp_path):
+    mesh, preview = tmp_path / "room.obj", tmp_path / "preview.png"
+    result = invoke("reconstruct", pair.a.image_path, pair.a.image_path, "-o", mesh, "--weights", tiny_weights,
+                    "--preview", preview)
+    assert result.exit_code == 3, result.output
+    assert "registration failed" in result.output and "same image" in result.output
+    assert cv2.imread(str(preview)) is not None and not mesh.exists()
+
+
 def test_reconstruct_flags_turn_files_off(pair, tiny_weights, oracle_predict, tmp_path):
     mesh = tmp_path / "room.glb"
     result = invoke(

@@ -410,6 +410,11 @@ def reconstruct_command(
     preview: Path | None = typer.Option(None, help="Draw boundaries and the fused plan into this PNG."),
     ifc: Path | None = IFC_OPTION,
     wall_thickness: float = WALL_THICKNESS_OPTION,
+    partial: bool = typer.Option(
+        False, "--partial",
+        help="Where some panoramas cannot be registered, build the plan from those that can (the first and "
+             "at least one other) and name the others, instead of failing.",
+    ),
 ) -> None:
     """Register every panorama to the first, fuse the layouts and write mesh, SVG, DXF and JSON (and IFC)."""
     from gprcli.export import check_formats, side_file_path, write_all
@@ -425,29 +430,33 @@ def reconstruct_command(
                        *(side_file_path(o, output, suffix) for suffix, o in sides.items()))
         estimator = _estimator(method, weights, layout, refine, min_confidence)
         with progress_bar("registering pairs", len(images) * (len(images) - 1) // 2) as advance:
-            result = reconstruct_files(images, estimator, camera_height, progress=advance)
-        if result.plan is None:
+            result = reconstruct_files(images, estimator, camera_height, progress=advance, partial=partial)
+        view_names = [p.name for p in images]
+        if result.unregistered:
             names = ", ".join(str(images[i]) for i in result.unregistered)
-            reasons = sorted(
-                {e.registration.reason for e in result.estimates.values() if not e.registration.ok}
-            )
-            typer.echo(f"registration failed for {names}: {'; '.join(reasons)}")
-            if preview is not None:  # the boundaries and the registered views, to see what went wrong
-                typer.echo(f"wrote {_write_preview(preview, estimator, images, result)}")
-            raise typer.Exit(EXIT_FAILED)
+            reasons = sorted({e.registration.reason for (i, j), e in result.estimates.items()
+                              if not e.registration.ok and {i, j} & set(result.unregistered)})
+            if result.plan is None:
+                typer.echo(f"registration failed for {names}: {'; '.join(reasons)}")
+                if preview is not None:  # the boundaries and the registered views, to see what went wrong
+                    typer.echo(f"wrote {_write_preview(preview, estimator, images, result)}")
+                raise typer.Exit(EXIT_FAILED)
+            typer.echo(f"left out, not registered: {names} ({'; '.join(reasons)})")
         plan = result.plan
         extra = {
             "method": method,
             "registrations": [
                 {
-                    "parent": result.plan.names[p],
-                    "child": result.plan.names[c],
+                    "parent": view_names[p],
+                    "child": view_names[c],
                     "inliers": r.inliers,
                     "confidence": r.confidence,
                 }
                 for p, c, r in result.edges
             ],
         }
+        if result.unregistered:
+            extra["left_out"] = [view_names[i] for i in result.unregistered]
         written = write_all(
             plan,
             output,
@@ -462,7 +471,7 @@ def reconstruct_command(
             written.append(_write_preview(preview, estimator, images, result))
     except GprError as err:
         fail(err)
-    _print_plan(plan, result.edges)
+    _print_plan(plan, result.edges, view_names)
     for path in written:
         typer.echo(f"wrote {path}")
 
@@ -476,7 +485,7 @@ def _write_preview(path: Path, estimator, images: list[Path], result) -> Path:
     return write_png(path, reconstruction_figure(full, result, [p.name for p in images]))
 
 
-def _print_plan(plan, edges) -> None:
+def _print_plan(plan, edges, view_names: list[str] | None = None) -> None:
     scale = plan.camera_height_m
     note = "" if plan.camera_height_known else " (default camera height 1.6 m)"
     for name, pose in zip(plan.names, plan.poses, strict=True):
@@ -485,9 +494,10 @@ def _print_plan(plan, edges) -> None:
             f"  {name}: rotation {pose.rotation_deg:7.2f} deg, position X {tx * scale:+.2f} m "
             f"Z {tz * scale:+.2f} m"
         )
+    names = plan.names if view_names is None else view_names  # edges index the views given
     for parent, child, reg in edges:
         typer.echo(
-            f"  {plan.names[child]} -> {plan.names[parent]}: {reg.inliers} inliers, "
+            f"  {names[child]} -> {names[parent]}: {reg.inliers} inliers, "
             f"confidence {reg.confidence:.2f}"
         )
     area = float(Polygon(plan.polygon).area) * scale**2

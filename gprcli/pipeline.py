@@ -22,7 +22,7 @@ import logging
 import math
 import os
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -329,13 +329,15 @@ class Estimator:
 
 @dataclass(frozen=True)
 class Reconstruction:
-    """A multi-view result: the plan (None if some view could not be registered) and its parts."""
+    """A multi-view result: the plan (None if some view could not be registered, unless ``partial``) and its
+    parts; ``views`` are the indices of the views in the plan, in its order."""
 
     plan: FloorPlan | None
     layouts: list[Layout]
     poses: list[Pose | None]
     edges: list[tuple[int, int, Registration]]  # (parent, child, registration child -> parent)
     estimates: dict[tuple[int, int], PairEstimate]
+    views: list[int] = field(default_factory=list)
 
     @property
     def unregistered(self) -> list[int]:
@@ -350,6 +352,7 @@ def reconstruct(
     full_images: list[np.ndarray] | None = None,
     progress=None,
     frames: list | None = None,
+    partial: bool = False,
 ) -> Reconstruction:
     """Register every view to the first and fuse.
 
@@ -363,6 +366,8 @@ def reconstruct(
         estimator: the registration method.
         progress: optional callable(advance) called once per pair.
         frames: each view's :meth:`Estimator.wall_frame` of its full image, if already measured.
+        partial: where some views cannot be registered, fuse those that are (view 0 and at least one
+            other) instead of giving no plan.
     """
     v = len(images)
     if v < 2:
@@ -426,10 +431,12 @@ def reconstruct(
         else:  # i joins: view0_from_i = view0_from_j o j_from_i
             poses[i] = poses[j].compose(reg.a_from_b.inverse())
             edges.append((j, i, reg))
+    kept = [k for k in range(v) if poses[k] is not None]
     plan = None
-    if all(p is not None for p in poses):
-        plan = fuse(layouts, poses, names, camera_height_m)
-    return Reconstruction(plan, layouts, poses, edges, estimates)
+    if len(kept) == v or (partial and len(kept) >= 2):
+        plan = fuse([layouts[k] for k in kept], [poses[k] for k in kept],
+                    [names[k] if names is not None else f"view {k}" for k in kept], camera_height_m)
+    return Reconstruction(plan, layouts, poses, edges, estimates, kept if plan is not None else [])
 
 
 def feature_image(image: np.ndarray) -> np.ndarray:
@@ -500,6 +507,7 @@ def reconstruct_files(
     estimator: Estimator,
     camera_height_m: float | None = None,
     progress=None,
+    partial: bool = False,
 ) -> Reconstruction:
     """:func:`reconstruct` on image files, named by their file names; the network loads while the images are
     decoded and their wall directions measured (as in :func:`register_files`)."""
@@ -508,7 +516,7 @@ def reconstruct_files(
     frames = [estimator.wall_frame(f) for f in full]
     images = network_inputs(originals, paths, estimator)
     names = [Path(p).name for p in paths]
-    return reconstruct(images, estimator, names, camera_height_m, full, progress, frames)
+    return reconstruct(images, estimator, names, camera_height_m, full, progress, frames, partial)
 
 
 def layout_file(

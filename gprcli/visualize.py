@@ -628,7 +628,7 @@ def reconstruction_figure(images: Sequence[np.ndarray], reconstruction, names: S
 def _reconstruction_plan(reconstruction, names: list[str], side: int) -> np.ndarray:
     """The plan panel (side, side, 3): the export preview of the fused plan, or a partial plan."""
     plan = reconstruction.plan
-    if plan is not None:
+    if plan is not None and len(plan.poses) == len(names):  # every view in the plan
         try:
             return _plan_canvas(dataclasses.replace(plan, names=list(names)), side, side)
         except (GeometryError, InputError):

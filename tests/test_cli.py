@@ -90,6 +90,46 @@ def test_reconstruct_failure_exits_3_and_still_draws_the_preview(pair, tiny_weig
     assert cv2.imread(str(preview)) is not None and not mesh.exists()
 
 
+@pytest.fixture()
+def blank_fails(monkeypatch, tmp_path):
+    """A flat grey panorama whose every pair fails to register; returns its path."""
+    import dataclasses
+
+    from gprcli.registration import Registration
+
+    estimate = Estimator.estimate
+
+    def failing(self, image_a, image_b, *args, **kwargs):
+        out = estimate(self, image_a, image_b, *args, **kwargs)
+        if min(float(np.std(image_a)), float(np.std(image_b))) < 1e-6:
+            return dataclasses.replace(out, registration=Registration.failed("nothing to see", self.method))
+        return out
+
+    monkeypatch.setattr(Estimator, "estimate", failing)
+    path = tmp_path / "blank.png"
+    cv2.imwrite(str(path), np.full((256, 512, 3), 128, np.uint8))
+    return path
+
+
+def test_reconstruct_partial_builds_the_plan_from_the_views_that_register(
+    pair, tiny_weights, oracle_predict, blank_fails, tmp_path
+):
+    mesh, preview = tmp_path / "room.obj", tmp_path / "preview.png"
+    args = ("reconstruct", pair.a.image_path, blank_fails, pair.b.image_path, "-o", mesh,
+            "--weights", tiny_weights, "--preview", preview)
+    assert invoke(*args).exit_code == 3 and not mesh.exists()
+    result = invoke(*args, "--partial")
+    assert result.exit_code == 0, result.output
+    assert "left out, not registered" in result.output and "blank.png" in result.output
+    room = json.loads(mesh.with_suffix(".json").read_text())
+    assert [v["name"] for v in room["views"]] == [Path(pair.a.image_path).name, Path(pair.b.image_path).name]
+    assert room["left_out"] == ["blank.png"]
+    assert [(r["parent"], r["child"]) for r in room["registrations"]] == [
+        (Path(pair.a.image_path).name, Path(pair.b.image_path).name)]
+    assert f"{Path(pair.b.image_path).name} -> {Path(pair.a.image_path).name}" in result.output
+    assert cv2.imread(str(preview)) is not None
+
+
 def test_reconstruct_flags_turn_files_off(pair, tiny_weights, oracle_predict, tmp_path):
     mesh = tmp_path / "room.glb"
     result = invoke(

@@ -53,7 +53,7 @@ import cv2
 import numpy as np
 
 from gprcli.errors import InputError
-from gprcli.geometry.equirect import boundary_v_to_depth, depth_to_boundary_v
+from gprcli.geometry.equirect import boundary_v_to_depth, depth_to_boundary_v, row_to_v, v_to_row
 from gprcli.layout import horizon_depth_from_boundaries
 from gprcli.types import Prediction
 
@@ -137,13 +137,8 @@ def edge_strength(v: np.ndarray, gradients: tuple[np.ndarray, np.ndarray], offse
         gradients: :func:`edge_gradients` of the panorama.
         offsets: integer row offsets to evaluate.
     """
-    rows = _rows(np.asarray(v, dtype=np.float64), gradients[1].shape[0])
+    rows = v_to_row(v, gradients[1].shape[0])
     return _strength_at_rows(rows[:, None] + offsets[None, :], rows, gradients)
-
-
-def _rows(v: np.ndarray, h: int) -> np.ndarray:
-    """Image rows (float) of boundary v in an image of h rows."""
-    return (v + 1.0) / 2.0 * h - 0.5
 
 
 def _strength_at_rows(rows: np.ndarray, reference: np.ndarray, gradients: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
@@ -201,8 +196,7 @@ def refine_boundary(
     if pinned > config.saturated and config.widen > 1.0:
         shift, _ = _boundary_shift(v, gradients, config.search * config.widen, config)
     h = gradients[1].shape[0]
-    rows = (np.asarray(v, dtype=np.float64) + 1.0) / 2.0 * h - 0.5 + shift
-    refined = np.clip(2.0 * (rows + 0.5) / h - 1.0, -1.0, 1.0)
+    refined = np.clip(row_to_v(v_to_row(v, h) + shift, h), -1.0, 1.0)
     # A boundary stays on its side of the horizon (a floor below it, a ceiling above).
     return np.where(np.asarray(v) > 0, np.maximum(refined, 1e-4), np.minimum(refined, -1e-4))
 
@@ -251,7 +245,7 @@ def room_height(floor_v: np.ndarray, ceiling_v: np.ndarray, height: float, gradi
     steps = np.arange(-round(config.height_search / 0.01), round(config.height_search / 0.01) + 1) * 0.01
     heights = 1.0 + (height - 1.0) * np.exp(steps)
     ceiling = depth_to_boundary_v(depth[:, None], heights[None, :] - 1.0, floor=False)
-    strength = _strength_at_rows(_rows(ceiling, h), _rows(np.asarray(ceiling_v, dtype=np.float64), h), gradients)
+    strength = _strength_at_rows(v_to_row(ceiling, h), v_to_row(ceiling_v, h), gradients)
     strength = strength / (np.percentile(strength, 95) + 1e-6)
     return float(heights[int(np.argmax(np.median(strength, axis=0)))])
 
@@ -297,10 +291,10 @@ def _depth_path(depth: np.ndarray, height: float, ceiling_v: np.ndarray, floor_v
     radius = max(int(round(search / config.depth_step)), 1)
     offsets = np.arange(-radius, radius + 1) * config.depth_step
     candidates = depth[:, None] * np.exp(offsets)[None, :]
-    floor_rows = _rows(depth_to_boundary_v(candidates, 1.0), h)
-    ceiling_rows = _rows(depth_to_boundary_v(candidates, height - 1.0, floor=False), h)
-    on_floor = _strength_at_rows(floor_rows, _rows(np.asarray(floor_v, dtype=np.float64), h), gradients)
-    on_ceiling = _strength_at_rows(ceiling_rows, _rows(np.asarray(ceiling_v, dtype=np.float64), h), gradients)
+    floor_rows = v_to_row(depth_to_boundary_v(candidates, 1.0), h)
+    ceiling_rows = v_to_row(depth_to_boundary_v(candidates, height - 1.0, floor=False), h)
+    on_floor = _strength_at_rows(floor_rows, v_to_row(floor_v, h), gradients)
+    on_ceiling = _strength_at_rows(ceiling_rows, v_to_row(ceiling_v, h), gradients)
     on_floor = on_floor / (np.percentile(on_floor, 95) + 1e-6)
     on_ceiling = on_ceiling / (np.percentile(on_ceiling, 95) + 1e-6)
     evidence = 0.5 * (on_floor + np.sqrt(on_floor * on_ceiling))

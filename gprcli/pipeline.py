@@ -22,7 +22,7 @@ import logging
 import math
 import os
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -329,15 +329,14 @@ class Estimator:
 
 @dataclass(frozen=True)
 class Reconstruction:
-    """A multi-view result: the plan (None if some view could not be registered, unless ``partial``) and its
-    parts; ``views`` are the indices of the views in the plan, in its order."""
+    """A multi-view result: the plan (None if some view could not be registered, unless ``partial``: then
+    the registered views') and its parts."""
 
     plan: FloorPlan | None
     layouts: list[Layout]
     poses: list[Pose | None]
     edges: list[tuple[int, int, Registration]]  # (parent, child, registration child -> parent)
     estimates: dict[tuple[int, int], PairEstimate]
-    views: list[int] = field(default_factory=list)
 
     @property
     def unregistered(self) -> list[int]:
@@ -436,7 +435,7 @@ def reconstruct(
     if len(kept) == v or (partial and len(kept) >= 2):
         plan = fuse([layouts[k] for k in kept], [poses[k] for k in kept],
                     [names[k] if names is not None else f"view {k}" for k in kept], camera_height_m)
-    return Reconstruction(plan, layouts, poses, edges, estimates, kept if plan is not None else [])
+    return Reconstruction(plan, layouts, poses, edges, estimates)
 
 
 def feature_image(image: np.ndarray) -> np.ndarray:

@@ -7,6 +7,9 @@ from it), and other rooms. Walls between two spaces have a thickness (8 to 16 cm
 touch, as in ZInD. Every space is a :class:`~gprcli.data.synth_rooms.Room` in the tour's floor frame, in
 camera-height units; spaces with cameras become complete rooms of the tour, the others are only seen
 through doorways. Each doorway is a :class:`Link`: the door or opening on each face of the wall.
+A closet with cameras has two where they fit (one view makes no training pair); in a reach-in closet
+they stand in its wide doorway, as ZInD's photographers do, so half of each view looks out into the room
+beyond while the annotation closes a few centimetres from the camera.
 
 The renderer follows a link (:class:`gprcli.data.synth_render.Portal`); the annotation of a room is its
 own polygon, closed across the doorway, with the door/opening on it, exactly as ZInD annotates.
@@ -156,11 +159,13 @@ def main_footprint(rng: np.random.Generator) -> tuple[Polygon, str, str]:
 # --------------------------------------------------------------------------------------------------
 # Neighbours behind doorways
 # --------------------------------------------------------------------------------------------------
-def _neighbour_extent(rng: np.random.Generator, kind: str, width: float) -> tuple[float, float, str]:
+def _neighbour_extent(
+    rng: np.random.Generator, kind: str, width: float, reach_in: bool = False
+) -> tuple[float, float, str]:
     """(span along the wall, depth away from it, label) of a space behind a doorway ``width`` wide."""
     if kind == "closet":
-        if rng.random() < 0.5:  # reach-in
-            return width + rng.uniform(0.0, 1.6), rng.uniform(0.55, 0.85), "closet"
+        if reach_in:  # its doorway (sliding or bifold doors) spans most of it
+            return width + rng.uniform(0.1, 0.6), rng.uniform(0.55, 0.85), "closet"
         return max(width + 0.2, rng.uniform(1.2, 2.6)), rng.uniform(1.1, 2.4), "closet"
     if kind == "hallway":
         if rng.random() < 0.55:  # along the wall
@@ -202,6 +207,7 @@ class _Space:
     label: str
     ceiling: float
     features: list[WallFeature] = field(default_factory=list)
+    reach_in: bool = False  # a closet entered only as far as its doorway
 
     @property
     def poly(self) -> Polygon:
@@ -243,9 +249,13 @@ def _attach(
     _, vec = polygon_edges(main.verts)
     lengths = np.linalg.norm(vec, axis=1)
     is_door = rng.random() < 0.62
+    reach_in = False
     if is_door:
         width = rng.uniform(0.7, 0.95)
-        kind = _pick(rng, {"closet": 0.38, "room": 0.34, "hallway": 0.28})
+        kind = _pick(rng, {"closet": 0.45, "room": 0.3, "hallway": 0.25})
+        reach_in = kind == "closet" and rng.random() < 0.5
+        if reach_in:
+            width = rng.uniform(1.0, 2.0)
     else:
         width = rng.uniform(0.9, 3.2)
         kind = _pick(rng, {"hallway": 0.4, "room": 0.6})
@@ -259,7 +269,7 @@ def _attach(
     if not _free(main.taken(k), a, a + width, 0.15):
         return
     thickness = rng.uniform(0.08, 0.16)
-    span, depth, label = _neighbour_extent(rng, kind, width)
+    span, depth, label = _neighbour_extent(rng, kind, width, reach_in)
     start, e, out, _ = _edge_frame(main.verts, k)
     for shrink in (1.0, 0.6, 0.35):
         sp = max(width + 0.1 if kind != "hallway" else width, span * shrink)
@@ -293,7 +303,7 @@ def _attach(
             z1 = top if rng.random() < 0.35 else min(rng.uniform(2.0, 2.5), top - 0.05)
         fkind = "door" if is_door else "opening"
         main.features.append(WallFeature(fkind, k, float(a), float(a + width), 0.0, float(z1)))
-        space = _Space(verts, "closet" if kind == "closet" else kind, label, ceiling)
+        space = _Space(verts, "closet" if kind == "closet" else kind, label, ceiling, reach_in=reach_in)
         space.features.append(WallFeature(fkind, far[0], far[1], far[2], 0.0, float(z1)))
         spaces.append(space)
         links.append((0, len(main.features) - 1, len(spaces) - 1, 0, thickness))
@@ -478,6 +488,55 @@ def _ceiling_beams(rng: np.random.Generator, space: _Space) -> list[Box]:
     return out
 
 
+def _doorway_cameras(rng: np.random.Generator, space: _Space, n: int) -> np.ndarray:
+    """Up to ``n`` cameras (metres) in the doorway of a reach-in closet, 1 to 12 cm inside its door line
+    and 15 cm clear of the jambs, 0.5 m apart: where ZInD's photographers stand in one (the shared sample's
+    closets pano_26 and pano_29: 2.5 and 6 cm), so that half the panorama looks out of the room."""
+    door = space.features[0]  # the doorway of its link, added first
+    start, e, out, _ = _edge_frame(space.verts, door.edge)
+    chosen: list[np.ndarray] = []
+    for _ in range(16):
+        if len(chosen) == n:
+            break
+        p = start + e * rng.uniform(door.w0 + 0.15, door.w1 - 0.15) - out * rng.uniform(0.01, 0.12)
+        if all(np.linalg.norm(p - q) >= 0.5 for q in chosen):
+            chosen.append(p)
+    return np.array(chosen).reshape(-1, 2)
+
+
+def _closet_fittings(rng: np.random.Generator, space: _Space, cams: np.ndarray) -> list[Box]:
+    """A reach-in closet's fittings along its back wall (metres): a shelf at 1.6 to 1.9 m, and often
+    clothes hanging under it and a low rack on the floor, all 0.3 m clear of the cameras."""
+    door = space.features[0]
+    _, _, door_out, _ = _edge_frame(space.verts, door.edge)
+    starts, vec = polygon_edges(space.verts)
+    k = int(np.argmin([_edge_frame(space.verts, j)[2] @ door_out for j in range(len(starts))]))
+    start, e, out, length = _edge_frame(space.verts, k)
+    door_line = shapely.LineString([starts[door.edge], starts[door.edge] + vec[door.edge]])
+    depth = float(np.clip(Point(start + e * length / 2).distance(door_line) - 0.45, 0.12, 0.45))
+    top = min(float(rng.uniform(1.6, 1.9)), space.ceiling - 0.2)
+    d = float(rng.uniform(0.6, 1.0)) * depth
+    boxes = [Box(start + e * length / 2 - out * (d / 2 + 0.01), e, length / 2 - 0.02, d / 2, top, "furniture",
+                 top - 0.03)]
+    if rng.random() < 0.5:  # clothes on a rail under the shelf, in a few runs
+        w = rng.uniform(0.05, 0.2)
+        while w < length - 0.3:
+            run = float(rng.uniform(0.2, min(1.0, length - 0.05 - w)))
+            dc = float(rng.uniform(0.5, 1.0)) * depth
+            bottom = float(rng.uniform(0.6, 1.2))
+            boxes.append(Box(start + e * (w + run / 2) - out * (dc / 2 + 0.03), e, run / 2, dc / 2,
+                             top - 0.08, "furniture", bottom))
+            w += run + rng.uniform(0.02, 0.4)
+    if rng.random() < 0.4:  # a shoe rack or boxes on the floor
+        run = float(rng.uniform(0.4, length - 0.1))
+        w = float(rng.uniform(0.05, length - run - 0.05))
+        boxes.append(Box(start + e * (w + run / 2) - out * (depth / 2 + 0.01), e, run / 2, depth / 2,
+                         float(rng.uniform(0.1, 0.4))))
+    inner = space.poly.buffer(1e-6)
+    return [b for b in boxes if inner.contains(Polygon(b.footprint()))
+            and all(Polygon(b.footprint()).distance(Point(c)) >= 0.3 for c in cams)]
+
+
 def _move_cameras(
     rng: np.random.Generator,
     cams: np.ndarray,
@@ -614,19 +673,28 @@ def random_home(rng: np.random.Generator) -> Home:
     cams_m: list[np.ndarray] = [main_cams]
     margins = [margin]
     for sp in spaces[1:]:
-        chance = {"closet": 0.7, "hallway": 0.6}.get(sp.kind, 0.5)
-        n = 0 if rng.random() > chance else (1 if sp.kind == "closet" else int(rng.integers(1, 4)))
+        chance = {"closet": 0.8, "hallway": 0.6}.get(sp.kind, 0.5)
+        # Two views of a closet where they fit: a room with one view makes no training pair.
+        n = 0 if rng.random() > chance else (2 if sp.kind == "closet" else int(rng.integers(1, 4)))
         minx, miny, maxx, maxy = sp.poly.bounds
         m = min(0.4, 0.3 * min(maxx - minx, maxy - miny))
         margins.append(m)
-        cams_m.append(_place_cameras(rng, [sp.poly], sp.poly, n, m) if n else np.zeros((0, 2)))
+        if not n:
+            cams_m.append(np.zeros((0, 2)))
+        elif sp.reach_in:
+            cams_m.append(_doorway_cameras(rng, sp, n))
+        else:
+            cams_m.append(_place_cameras(rng, [sp.poly], sp.poly, n, m))
 
     # furniture, door leaves, lamps, vents
     boxes_m: list[list[Box]] = []
     for i, (sp, cams) in enumerate(zip(spaces, cams_m, strict=True)):
         feats = [f for f in sp.features if f.kind in ("door", "opening")]
         sp_parts = parts if i == 0 else [sp.poly]
-        fixed, cams = _wall_furniture(rng, sp, cams.reshape(-1, 2), sp_parts, margins[i])
+        if sp.reach_in:
+            fixed, cams = _closet_fittings(rng, sp, cams.reshape(-1, 2)), cams.reshape(-1, 2)
+        else:
+            fixed, cams = _wall_furniture(rng, sp, cams.reshape(-1, 2), sp_parts, margins[i])
         cams_m[i] = cams
         bx = _place_boxes(rng, sp.verts, sp.poly, cams.reshape(-1, 2), feats, sp.ceiling)
         if sp.kind not in ("closet", "hallway") and sp.poly.area > 12.0:  # more along the walls
@@ -640,7 +708,7 @@ def random_home(rng: np.random.Generator) -> Home:
         boxes_m.append(bx)
     for a, fa, b, fb, _t in links:
         f = spaces[a].features[fa]
-        if f.kind != "door" or rng.random() < 0.25:
+        if f.kind != "door" or spaces[b].reach_in or rng.random() < 0.25:  # no leaf on a wide closet door
             continue
         side, feat = (a, f) if rng.random() < 0.6 else (b, spaces[b].features[fb])
         standing = [b for b in boxes_m[side] if b.kind != "beam"]

@@ -8,7 +8,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from shapely.geometry import Polygon
+from shapely.geometry import LineString, Point, Polygon
 
 from gprcli.data.synth import synthesize, tour_id
 from gprcli.data.synth_rooms import random_room, visibility_polygon
@@ -271,6 +271,35 @@ def test_home_sizes_and_kinds() -> None:
     assert {"closet", "hallway", "garage", "living", "bedroom", "bathroom"} <= set(kinds)
     assert closet_cams >= 3 and shaped_halls >= 2
     assert max(longest) > 9.0 and np.mean(np.asarray(longest) > 7.0) > 0.05
+
+
+def test_reach_in_closet_cameras_stand_in_its_doorway() -> None:
+    """A reach-in closet's cameras stand 1 to 12 cm inside its door line, as in ZInD's closets, so the
+    annotation closes across the doorway within that distance; a closet's views come two where they fit,
+    so that closets make training pairs (a room with one view makes none)."""
+    from gprcli.data.synth_homes import random_home
+    from gprcli.data.synth_rooms import feature_segments
+
+    in_doorway = paired = with_cams = 0
+    for i in range(60):
+        home = random_home(np.random.default_rng([13, i]))
+        for link in home.links:
+            closet = home.rooms[link.b]
+            if home.kinds[link.b] != "closet" or len(closet.cameras) == 0:
+                continue
+            with_cams += 1
+            paired += len(closet.cameras) >= 2
+            door = closet.features[link.feature_b]
+            p0, p1 = dict((id(f), s) for f, s in feature_segments(closet))[id(door)]
+            door_line = LineString([p0, p1])
+            poly = Polygon(closet.complete)
+            for c in closet.cameras:
+                assert poly.contains(Point(c))
+                gap = door_line.distance(Point(c)) * home.camera_m
+                if gap <= 0.12 + 1e-9:
+                    assert gap >= 0.01 - 1e-9 and np.linalg.norm(p1 - p0) * home.camera_m >= 0.65 - 1e-9
+                    in_doorway += 1
+    assert with_cams >= 10 and paired >= 0.8 * with_cams and in_doorway >= 12
 
 
 def _flat_look(look, rng, wall: float, floor: float) -> None:

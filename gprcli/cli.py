@@ -230,6 +230,9 @@ def train_command(
     train_columns: int = typer.Option(
         0, min=0, help="Columns per view the losses use in each step, drawn at random (0: all)."
     ),
+    train_only: list[str] | None = typer.Option(
+        None, "--train-only", help="Train only this part of the network (e.g. boundary_head); repeat for several."
+    ),
     feature_cache: Path | None = typer.Option(
         None, "--feature-cache", help="Folder that keeps the frozen backbone's feature maps between runs."
     ),
@@ -266,6 +269,7 @@ def train_command(
             train_columns=train_columns,
             feature_cache=str(feature_cache) if feature_cache else "",
             init=str(init) if init else "",
+            train_only=tuple(train_only or ()),
         )
     except GprError as err:
         fail(err)

@@ -81,6 +81,10 @@ class TrainConfig:
             only); every training panorama's maps are computed once, up front, in batches.
         init: start from this checkpoint's weights (its model config replaces ``model``), with a fresh
             optimiser and step count (unlike ``--resume``).
+        train_only: names of the network's parts (its attributes, e.g. ``"boundary_head"``) that train;
+            every other weight stays as initialised (empty: all but a frozen backbone train). With
+            ``("boundary_head",)`` a fine-tune changes the layouts and leaves the correspondences,
+            co-visibility and so the registration's proposals exactly as they were.
         workers: data-loading processes per training process.
         threads: torch intra-op threads (0: leave torch's default).
         seed: everything random derives from it.
@@ -107,6 +111,7 @@ class TrainConfig:
     train_columns: int = 0
     feature_cache: str = ""
     init: str = ""
+    train_only: tuple[str, ...] = ()
     workers: int = 1
     threads: int = 0
     seed: int = 0
@@ -118,7 +123,7 @@ class TrainConfig:
         if unknown:
             raise InputError(f"train config: unknown key(s) {', '.join(unknown)}")
         values = dict(values)
-        for key in ("data", "val_data"):
+        for key in ("data", "val_data", "train_only"):
             if key in values:
                 values[key] = tuple(str(v) for v in values[key])
         return cls(**values)
@@ -350,11 +355,28 @@ class LossModule(nn.Module):
         return gprnet_losses(pred, targets, cycle_back, self.loss_config)
 
 
+def freeze_all_but(model: GPRNet, parts: tuple[str, ...]) -> None:
+    """Leave only the parameters of the named parts of ``model`` (its child modules or parameters) to
+    train."""
+    children = dict(model.named_children()) | dict(model.named_parameters(recurse=False))
+    unknown = sorted(set(parts) - set(children))
+    if unknown:
+        raise InputError(f"--train-only: the network has no part {', '.join(unknown)} (it has "
+                         f"{', '.join(sorted(children))})")
+    for p in model.parameters():
+        p.requires_grad_(False)
+    for name in parts:
+        part = children[name]
+        for p in part.parameters() if isinstance(part, nn.Module) else [part]:
+            p.requires_grad_(True)
+
+
 def make_optimizer(model: GPRNet, config: TrainConfig) -> torch.optim.Optimizer:
-    """Adam (0.9, 0.999): ``lr`` for the transformer and heads, ``backbone_lr`` for the backbone."""
+    """Adam (0.9, 0.999): ``lr`` for the transformer and heads, ``backbone_lr`` for the backbone; only the
+    parameters that train."""
     backbone = [p for p in model.backbone.parameters() if p.requires_grad]
     ids = {id(p) for p in model.backbone.parameters()}
-    rest = [p for p in model.parameters() if id(p) not in ids]
+    rest = [p for p in model.parameters() if id(p) not in ids and p.requires_grad]
     groups = [{"params": rest, "lr": config.lr}]
     if backbone:
         groups.append({"params": backbone, "lr": config.backbone_lr})
@@ -450,6 +472,10 @@ def train(
     if config.freeze_backbone:
         for p in model.backbone.parameters():
             p.requires_grad_(False)
+    if config.train_only:
+        if config.freeze_backbone and "backbone" in config.train_only:
+            raise InputError("--train-only backbone needs --train-backbone (a frozen backbone's maps are cached)")
+        freeze_all_but(model, config.train_only)
     optimizer = make_optimizer(model, config)
     if resume and (out / "optimizer.pt").exists():
         optimizer.load_state_dict(torch.load(out / "optimizer.pt", map_location=dist.device))

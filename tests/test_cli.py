@@ -346,6 +346,11 @@ def test_train_two_steps_then_resume(synth_tour, tmp_path):
     from gprcli.model.checkpoint import read_checkpoint
 
     assert read_checkpoint(run / "last.safetensors")[2]["step"] == 3
+    result = invoke(*args, "--steps", 1, "--init", run / "last.safetensors", "--out", tmp_path / "head",
+                    "--train-only", "boundary_head", "--train-only", "covisibility_head")
+    assert result.exit_code == 0, result.output
+    result = invoke(*args, "--steps", 1, "--out", tmp_path / "bad", "--train-only", "head")
+    assert result.exit_code != 0 and "no part head" in result.output
 
 
 def test_register_auto_picks_a_method_and_says_which(pair, tiny_weights, oracle_predict, tmp_path):

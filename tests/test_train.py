@@ -154,3 +154,23 @@ def test_train_on_column_subsets_then_init_a_new_run(synth_tour, tmp_path):
         torch.testing.assert_close(pa, pb, msg=name)  # lr 0: the initial weights are kept
     with pytest.raises(Exception, match="only one"):
         train(second, resume=True)
+
+
+def test_train_only_the_boundary_head_leaves_every_other_weight(synth_tour, tmp_path):
+    from gprcli.errors import InputError
+    from gprcli.model.checkpoint import load_checkpoint
+    from gprcli.train import train
+
+    common = dict(data=(str(synth_tour.parent),), val_data=(str(synth_tour.parent),), batch_size=1,
+                  val_every=100, val_pairs=1, workers=0, threads=1, model=TINY_MODEL, warmup=0)
+    train(TrainConfig(out=str(tmp_path / "a"), steps=1, lr=0.0, **common))
+    init = str(tmp_path / "a" / "last.safetensors")
+    train(TrainConfig(out=str(tmp_path / "b"), steps=3, lr=1e-2, init=init, train_only=("boundary_head",),
+                      **common))
+    a, _, _ = load_checkpoint(init)
+    b, _, _ = load_checkpoint(tmp_path / "b" / "last.safetensors")
+    changed = {name for (name, pa), pb in zip(a.state_dict().items(), b.state_dict().values(), strict=True)
+               if not torch.equal(pa, pb)}
+    assert changed and all(name.startswith("boundary_head.") for name in changed)
+    with pytest.raises(InputError, match="no part"):
+        train(TrainConfig(out=str(tmp_path / "c"), steps=1, init=init, train_only=("boundary",), **common))

@@ -174,3 +174,5 @@ def test_train_only_the_boundary_head_leaves_every_other_weight(synth_tour, tmp_
     assert changed and all(name.startswith("boundary_head.") for name in changed)
     with pytest.raises(InputError, match="no part"):
         train(TrainConfig(out=str(tmp_path / "c"), steps=1, init=init, train_only=("boundary",), **common))
+    with pytest.raises(InputError, match="needs --train-backbone"):
+        train(TrainConfig(out=str(tmp_path / "d"), steps=1, init=init, train_only=("backbone",), **common))

@@ -491,7 +491,8 @@ def _ceiling_beams(rng: np.random.Generator, space: _Space) -> list[Box]:
 def _doorway_cameras(rng: np.random.Generator, space: _Space, n: int) -> np.ndarray:
     """Up to ``n`` cameras (metres) in the doorway of a reach-in closet, 1 to 12 cm inside its door line
     and 15 cm clear of the jambs, 0.5 m apart: where ZInD's photographers stand in one (the shared sample's
-    closets pano_26 and pano_29: 2.5 and 6 cm), so that half the panorama looks out of the room."""
+    closets pano_26 and pano_29: 0.014 and 0.033 camera heights from their polygon, 2 and 5 cm at 1.5 m), so
+    that half the panorama looks out of the room."""
     door = space.features[0]  # the doorway of its link, added first
     start, e, out, _ = _edge_frame(space.verts, door.edge)
     chosen: list[np.ndarray] = []

@@ -29,7 +29,7 @@ import numpy as np
 from gprcli.atomic import write_bytes, write_text
 from gprcli.data.synth_homes import Home, random_home
 from gprcli.data.synth_light import add_home_light
-from gprcli.data.synth_render import Portal, RoomLook, make_look, render_panorama
+from gprcli.data.synth_render import Portal, RoomLook, make_look, render_panorama, second_floor
 from gprcli.data.synth_rooms import pano_annotations, random_room
 from gprcli.data.synth_textures import leaf_texture
 from gprcli.errors import InputError
@@ -44,6 +44,7 @@ def tour_id(seed: int, index: int) -> str:
 
 WORLDS = ("rooms", "homes")
 DEFAULT_WORLD = "rooms"
+SECOND_FLOOR_CHANCE = 0.5  # homes: a room of two partial rooms has another flooring beyond the line between them
 
 
 def _encode(bgr: np.ndarray, rng: np.random.Generator, path: str) -> bytes:
@@ -120,7 +121,10 @@ def home_looks(home: Home, rng: np.random.Generator) -> list[RoomLook]:
 
     Each look gets the homes world's light and trim (:func:`~gprcli.data.synth_light.add_home_light`:
     window light, sun patches, blown-out windows, casings); the parts of one piece of furniture
-    (``Box.kind`` "part": a sofa's back and arms) share the texture of the box before them.
+    (``Box.kind`` "part": a sofa's back and arms) share the texture of the box before them. Half of the
+    rooms of two partial rooms change flooring at the line between them
+    (:class:`~gprcli.data.synth_render.SecondFloor`), as ZInD's open plans often do (carpet in the living
+    room, wood in the dining area).
     """
     looks = [make_look(room, rng, painted_open_doors=0.0) for room in home.rooms]
     for room, look in zip(home.rooms, looks, strict=True):
@@ -133,6 +137,8 @@ def home_looks(home: Home, rng: np.random.Generator) -> list[RoomLook]:
         looks[link.a].decals[link.feature_a] = None
         looks[link.b].decals[link.feature_b] = None
     for room, look in zip(home.rooms, looks, strict=True):
+        if room.cut is not None and rng.random() < SECOND_FLOOR_CHANCE:
+            look.second_floor = second_floor(room, rng)
         add_home_light(room, look, rng)
     return looks
 

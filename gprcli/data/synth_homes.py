@@ -11,6 +11,11 @@ A closet with cameras has two where they fit (one view makes no training pair); 
 they stand in its wide doorway, as ZInD's photographers do, so half of each view looks out into the room
 beyond while the annotation closes a few centimetres from the camera.
 
+A large living room, kitchen or garage is often two partial rooms of one complete room, as ZInD's open
+plans are: the annotation runs on across the line between them, which half of the time a header (a dropped
+beam) frames like a doorway, and across which the flooring often changes (``SECOND_FLOOR_CHANCE`` in
+:mod:`gprcli.data.synth`).
+
 The renderer follows a link (:class:`gprcli.data.synth_render.Portal`); the annotation of a room is its
 own polygon, closed across the doorway, with the door/opening on it, exactly as ZInD annotates.
 Furniture (boxes: random ones, and sofas, beds, cabinets, shelves and kitchen counters against the walls)
@@ -488,6 +493,30 @@ def _ceiling_beams(rng: np.random.Generator, space: _Space) -> list[Box]:
     return out
 
 
+# Chance that a main room of this kind is two partial rooms (ZInD's open plans: a living room and its
+# dining area, a kitchen and its breakfast nook); the rooms world keeps its own 0.35.
+SPLIT_CHANCE = {"living": 0.6, "kitchen": 0.3, "garage": 0.35}
+HEADER_CHANCE = 0.5  # a header hangs along the line between two partial rooms
+
+
+def _cut_header(rng: np.random.Generator, space: _Space, cut: shapely.LineString) -> list[Box]:
+    """A header (a dropped beam, 10 to 30 cm wide, 15 to 45 cm deep) along the line between a room's two
+    partial rooms, half of the time (metres).
+
+    ZInD's open plans often frame the way from a living room to its dining area like a wide doorway: the
+    ceiling's edge breaks there as at a room's door, yet the annotation runs on through it (one complete
+    room). The network must tell such a header from a doorway's, which closes the room.
+    """
+    if rng.random() > HEADER_CHANCE:
+        return []
+    a, b = (np.asarray(c, dtype=float) for c in (cut.coords[0], cut.coords[-1]))
+    length = float(np.linalg.norm(b - a))
+    width, drop = float(rng.uniform(0.1, 0.3)), float(rng.uniform(0.15, 0.45))
+    header = Box((a + b) / 2.0, (b - a) / length, length / 2.0 - 0.01, width / 2.0, space.ceiling, "beam",
+                 space.ceiling - drop)
+    return [header] if space.poly.buffer(1e-6).contains(Polygon(header.footprint())) else []
+
+
 def _doorway_cameras(rng: np.random.Generator, space: _Space, n: int) -> np.ndarray:
     """Up to ``n`` cameras (metres) in the doorway of a reach-in closet, 1 to 12 cm inside its door line
     and 15 cm clear of the jambs, 0.5 m apart: where ZInD's photographers stand in one (the shared sample's
@@ -653,7 +682,7 @@ def random_home(rng: np.random.Generator) -> Home:
         else:
             ceiling = ceiling_m
         main = _Space(_vertices(footprint), kind, label, ceiling)
-        parts, cut = _split(rng, footprint) if kind in ("living", "garage") else ([footprint], None)
+        parts, cut = _split(rng, footprint, SPLIT_CHANCE[kind]) if kind in SPLIT_CHANCE else ([footprint], None)
         margin = 0.4 if kind != "hallway" else 0.3
         main_cams = _place_cameras(rng, parts, footprint, int(rng.integers(2, 6)), margin)
         if len(main_cams) >= 2:
@@ -706,6 +735,8 @@ def random_home(rng: np.random.Generator) -> Home:
         bx = fixed + [b for b in bx if not any(Polygon(b.footprint()).intersects(q) for q in fps)]
         bx += _free_standing(rng, sp, cams.reshape(-1, 2), bx)
         bx += _ceiling_beams(rng, sp)
+        if i == 0 and cut is not None:
+            bx += _cut_header(rng, sp, cut)
         boxes_m.append(bx)
     for a, fa, b, fb, _t in links:
         f = spaces[a].features[fa]

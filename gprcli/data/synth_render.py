@@ -51,6 +51,27 @@ class RoomLook:
     emissive: list[bool]
     box_textures: list[np.ndarray]
     light: HomeLight | None = None  # the homes world's light and trim (synth_light); None: rooms
+    second_floor: SecondFloor | None = None  # another flooring beyond the line between two partial rooms
+
+
+@dataclass
+class SecondFloor:
+    """A second flooring (carpet in the living room, wood in its dining area): floor points to the left of
+    ``line`` (2, 2), from its first point to its second (floor frame), take this texture instead."""
+
+    line: np.ndarray
+    floor: list[np.ndarray]
+    tile: float
+    angle: float
+
+
+def second_floor(room: Room, rng: np.random.Generator) -> SecondFloor:
+    """A random second flooring for ``room``, beyond its cut (the line between its two partial rooms)."""
+    if room.cut is None:
+        raise ValueError("a second flooring needs a room of two partial rooms")
+    image, tile_m = tex.floor_texture(rng, TEX)
+    angle = math.radians(room.axis_deg + float(rng.choice([0.0, 90.0])))
+    return SecondFloor(np.asarray(room.cut, dtype=np.float64), tex.mip_pyramid(image), tile_m / room.camera_m, angle)
 
 
 def make_look(room: Room, rng: np.random.Generator, painted_open_doors: float = 0.35) -> RoomLook:
@@ -463,6 +484,8 @@ def _surfaces(
         levels = np.clip(np.floor(np.log2(np.maximum(foot * sc, 1e-6))), 0, len(pyr) - 1).astype(int)
         colour = _sample_by_rows(pyr, fx, fy, levels)
         floor = plane < 0
+        if floor and look.second_floor is not None:
+            colour = _second_floor(colour, look.second_floor, t, dirs, r, foot)
 
         def field(rs: np.ndarray, cs: np.ndarray, r=r, floor=floor) -> np.ndarray:
             gx = t[0] + r[rs, None] * dirs[None, cs, 0]
@@ -535,6 +558,29 @@ def _surfaces(
     wall_mask = (wrows[:, None] >= n_ceil[None, :]) & (wrows[:, None] < first_floor[None, :])
     np.copyto(out[wb0:wb1], wall, where=wall_mask[..., None])
     return out
+
+
+def _second_floor(colour: np.ndarray, second: SecondFloor, t: np.ndarray, dirs: np.ndarray, r: np.ndarray,
+                  foot: np.ndarray) -> np.ndarray:
+    """``colour`` (rows, N, 3) of the floor with the second flooring's texture where the floor points (at
+    distance ``r`` (rows,) along the column directions ``dirs`` (N, 2) from ``t``) lie to the left of its
+    line; ``foot`` (rows,) is the pixels' footprint on the floor (camera heights), for the mip level."""
+    p, q = second.line
+    gx = t[0] + r[:, None] * dirs[None, :, 0]
+    gy = t[1] + r[:, None] * dirs[None, :, 1]
+    left = (q[0] - p[0]) * (gy - p[1]) - (q[1] - p[1]) * (gx - p[0]) > 0
+    if not left.any():
+        return colour
+    ca, sa = math.cos(second.angle), math.sin(second.angle)
+    sc = TEX / second.tile
+    rot = np.array([[ca, sa], [-sa, ca]]) * sc
+    tt = rot @ t
+    dd = (dirs @ rot.T).astype(np.float32)
+    r32 = r.astype(np.float32)
+    fx = np.float32(tt[0]) + r32[:, None] * dd[None, :, 0]
+    fy = np.float32(tt[1]) + r32[:, None] * dd[None, :, 1]
+    levels = np.clip(np.floor(np.log2(np.maximum(foot * sc, 1e-6))), 0, len(second.floor) - 1).astype(int)
+    return np.where(left[..., None], _sample_by_rows(second.floor, fx, fy, levels), colour)
 
 
 def _render_box(

@@ -222,9 +222,10 @@ def _chamfer(poly: Polygon, vertex: np.ndarray, leg: float) -> Polygon:
     return poly
 
 
-def _split(rng: np.random.Generator, poly: Polygon) -> tuple[list[Polygon], LineString | None]:
-    """Cut a footprint into two partial rooms along an axis-aligned line (or keep it whole)."""
-    if poly.area < 10.0 or rng.random() > 0.35:
+def _split(rng: np.random.Generator, poly: Polygon, chance: float = 0.35) -> tuple[list[Polygon], LineString | None]:
+    """Cut a footprint into two partial rooms along an axis-aligned line, with probability ``chance`` where
+    it is large enough (or keep it whole)."""
+    if poly.area < 10.0 or rng.random() > chance:
         return [poly], None
     minx, miny, maxx, maxy = poly.bounds
     for _ in range(10):

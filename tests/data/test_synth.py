@@ -582,12 +582,23 @@ def test_home_furniture_is_not_in_the_layout() -> None:
     assert counters >= 3 and shelves >= 3 and sofas >= 3 and beams >= 3
 
 
+def _first_view(home, looks, size) -> tuple[dict, np.ndarray]:
+    """The first panorama of ``home`` rendered with ``looks``: its annotation (no checksum) and grey image."""
+    from gprcli.data.synth import render_home
+
+    merger, images = render_home(home, looks, size, np.random.default_rng(1))
+    pano = merger["complete_room_01"]["partial_room_01"]["pano_1"]
+    pano.pop("checksum")
+    img = cv2.imdecode(np.frombuffer(images[pano["image_path"]], np.uint8), cv2.IMREAD_GRAYSCALE)
+    return pano, img.astype(np.float32)
+
+
 def test_a_beam_hides_only_the_ceiling_side_and_leaves_the_annotation() -> None:
     """A beam across a room hangs above the camera: with it the picture changes above the horizon only,
     the beam's underside is where it hangs, and the annotation is the same."""
     import dataclasses
 
-    from gprcli.data.synth import home_looks, render_home
+    from gprcli.data.synth import home_looks
     from gprcli.data.synth_homes import Home
     from gprcli.data.synth_rooms import Box, Room
 
@@ -609,11 +620,7 @@ def test_a_beam_hides_only_the_ceiling_side_and_leaves_the_annotation() -> None:
     for boxes in ([], [beam]):
         variant = Home(rooms=[dataclasses.replace(room, boxes=boxes)], links=[], camera_m=1.5)
         kept = [dataclasses.replace(look, box_textures=look.box_textures[: len(boxes)]) for look in looks]
-        merger, images = render_home(variant, kept, size, np.random.default_rng(1))
-        pano = merger["complete_room_01"]["partial_room_01"]["pano_1"]
-        pano.pop("checksum")
-        img = cv2.imdecode(np.frombuffer(images[pano["image_path"]], np.uint8), cv2.IMREAD_GRAYSCALE)
-        out.append((pano, img.astype(np.float32)))
+        out.append(_first_view(variant, kept, size))
     (bare, plain), (with_beam, beamed) = out
     assert bare == with_beam
     changed = np.abs(beamed - plain) > 40
@@ -681,3 +688,72 @@ def test_home_windows_are_blown_out_and_glow() -> None:
     beside = np.r_[462:470, 555:563]  # the wall 0.1 to 0.2 beyond the window's sides
     assert np.mean(images[1][row, beside] - images[0][row, beside]) > 8
     assert np.abs(images[1][row, 100:200] - images[0][row, 100:200]).mean() < 3  # far away: no glow
+
+
+def test_second_floor_covers_only_its_side_of_the_cut_and_leaves_the_annotation() -> None:
+    """A room of two partial rooms with another flooring left of the line between them: looking across
+    the line, the floor changes at the line's distance and nowhere above the horizon; the annotation
+    is the same."""
+    import dataclasses
+
+    from gprcli.data.synth_homes import Home
+    from gprcli.data.synth_render import SecondFloor, make_look
+    from gprcli.data.synth_rooms import Room
+    from gprcli.data.synth_textures import mip_pyramid
+    from gprcli.geometry.equirect import column_to_u, u_to_lon
+
+    rect = np.array([[0.0, 0.0], [6.0, 0.0], [6.0, 4.0], [0.0, 4.0]])
+    left, right = rect.copy(), rect.copy()
+    left[[1, 2], 0], right[[0, 3], 0] = 3.0, 3.0
+    cut = np.array([[3.0, 0.0], [3.0, 4.0]])  # going +y: its left side is x < 3, the camera's partial room
+    room = Room(complete=rect, partials=[left, right], cut=cut, ceiling=1.6, camera_m=1.5,
+                cameras=np.array([[1.5, 2.0], [4.5, 2.0]]), yaws_deg=np.array([0.0, 0.0]),
+                camera_partial=np.array([0, 1]))
+    home = Home(rooms=[room], links=[], camera_m=1.5)
+    size = (512, 256)
+    rng = np.random.default_rng(0)
+    look = make_look(room, rng)  # without the homes world's light, whose exposure follows the image's level
+    _flat_look(look, rng, wall=0.5, floor=0.15)
+    out = []
+    for second in (None, SecondFloor(cut, mip_pyramid(np.full((64, 64, 3), 0.9, np.float32)), 1.0, 0.0)):
+        out.append(_first_view(home, [dataclasses.replace(look, second_floor=second)], size))
+    (plain_pano, plain), (second_pano, second) = out
+    assert plain_pano == second_pano
+    changed = np.abs(second - plain) > 40
+    assert not changed[: size[1] // 2 + 2].any()
+    # the column looking along +x (yaw 0: floor direction (-sin lon, cos lon)) crosses the line 1.5 ahead
+    lon = u_to_lon(column_to_u(np.arange(size[0]), size[0]))
+    column = int(np.argmax(-np.sin(lon)))
+    for distance, inside in ((1.1, True), (2.2, False)):
+        row = int(round(v_to_row(lat_to_v(np.arctan2(-1.0, distance)), size[1])))
+        assert changed[row, column] == inside, (distance, row)
+    # looking along -x the floor is the second one right up to the wall, 1.5 away
+    column = int(np.argmax(np.sin(lon)))
+    row = int(round(v_to_row(lat_to_v(np.arctan2(-1.0, 1.3)), size[1])))
+    assert changed[row, column]
+
+
+def test_open_plan_header_hangs_along_the_cut() -> None:
+    """The header between two partial rooms lies along their line, under the ceiling, inside the room."""
+    from shapely.geometry import box as shapely_box
+
+    from gprcli.data import synth_homes
+    from gprcli.data.synth_homes import _cut_header, _Space
+    from gprcli.data.synth_rooms import _split, _vertices
+
+    footprint = shapely_box(0.0, 0.0, 8.0, 5.0)
+    assert _split(np.random.default_rng(0), footprint, chance=0.0) == ([footprint], None)
+    parts, cut = _split(np.random.default_rng(0), footprint, chance=1.0)
+    assert len(parts) == 2 and cut is not None
+    space = synth_homes._Space(_vertices(footprint), "living", "living room", 2.6)
+    assert isinstance(space, _Space)
+    headers = []
+    for seed in range(20):
+        headers += _cut_header(np.random.default_rng(seed), space, cut)
+    assert 0 < len(headers) < 20  # about half of the time
+    line = LineString(cut.coords)
+    for header in headers:
+        assert header.kind == "beam" and header.height == 2.6 and 2.6 - 0.45 <= header.bottom <= 2.6 - 0.15
+        assert line.distance(Point(header.centre)) < 1e-9
+        assert abs(abs(float(np.dot(header.axis, np.subtract(cut.coords[-1], cut.coords[0])))) - line.length) < 1e-9
+        assert Polygon(header.footprint()).within(footprint.buffer(1e-6))

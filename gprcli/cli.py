@@ -221,6 +221,10 @@ def train_command(
     train_backbone: bool = typer.Option(
         False, "--train-backbone", help="Fine-tune the backbone (default: frozen, its feature maps cached)."
     ),
+    backbone_blocks: int = typer.Option(
+        0, min=0, help="Train the frozen backbone's last N blocks after all, on cached maps of the blocks "
+        "before them (--backbone-lr; at most 4 for Lite0).",
+    ),
     warmup: int = typer.Option(100, min=0, help="Steps of linear learning-rate warm-up."),
     schedule: str = typer.Option("constant", help="Learning rate after the warm-up: constant or cosine."),
     resume: bool = typer.Option(False, "--resume", help="Continue the run in --out."),
@@ -264,6 +268,7 @@ def train_command(
             threads=threads,
             seed=seed,
             freeze_backbone=not train_backbone,
+            backbone_blocks=backbone_blocks,
             warmup=warmup,
             schedule=schedule,
             train_columns=train_columns,

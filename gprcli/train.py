@@ -70,6 +70,9 @@ class TrainConfig:
             its mirror image): a step then costs only the transformer, about 10x less on a CPU. Yaw
             augmentation is then in whole feature columns (W / 32 pixels), exact thanks to the circular
             padding; there is no colour jitter.
+        backbone_blocks: with a frozen backbone, train its last this many blocks after all
+            (``backbone_lr``), on cached maps of the blocks before them (0: none). They must be blocks at
+            the backbone's final stride (Lite0: at most 4), so that the maps roll with the feature columns.
         clip_grad: gradient norm clipping (a boundary near the horizon means a huge depth).
         warmup: steps of linear learning-rate warm-up from 0.
         schedule: "constant" after the warm-up, or "cosine": decay to ``MIN_LR_FRACTION`` of the rate
@@ -105,6 +108,7 @@ class TrainConfig:
     augment: bool = True
     cycle: bool = True
     freeze_backbone: bool = True
+    backbone_blocks: int = 0
     clip_grad: float = 1.0
     warmup: int = 100
     schedule: str = "constant"
@@ -131,6 +135,11 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.schedule not in SCHEDULES:
             raise InputError(f"train config: schedule must be one of {', '.join(SCHEDULES)}, got {self.schedule!r}")
+        if self.backbone_blocks < 0:
+            raise InputError(f"train config: backbone_blocks must be 0 or more, got {self.backbone_blocks}")
+        if self.backbone_blocks and not self.freeze_backbone:
+            raise InputError("--backbone-blocks trains the last blocks of a frozen backbone on cached maps; "
+                             "--train-backbone trains all of it")
 
     def lr_factor(self, step: int) -> float:
         """The learning-rate multiplier for optimiser step ``step`` (0-based)."""
@@ -207,14 +216,19 @@ class FeatureBank:
     """
 
     def __init__(self, model: GPRNet, size: tuple[int, int], device: torch.device,
-                 cache_dir: str | os.PathLike | None = None):
+                 cache_dir: str | os.PathLike | None = None, last: int = 0):
         self.model = model
         self.size = size
         self.device = device
         self.cache_dir = Path(cache_dir) if cache_dir else None
+        self.last = last  # the maps before the backbone's last this many blocks (0: its feature maps)
         self.store: dict[str, torch.Tensor] = {}
-        with torch.no_grad():  # tells apart backbones of one architecture with other weights
-            self.fingerprint = repr(sum(float(p.double().sum()) for p in model.backbone.parameters()))
+        # Tells apart backbones of one architecture with other weights: those the maps come from (not the
+        # last blocks that train, so a resumed run finds its maps).
+        trained = set() if not last else {id(p) for p in model.backbone.blocks()[-last:].parameters()}
+        with torch.no_grad():
+            self.fingerprint = repr(sum(float(p.double().sum()) for p in model.backbone.parameters()
+                                        if id(p) not in trained))
 
     def _cache_file(self, path: Path) -> Path | None:
         if self.cache_dir is None:
@@ -222,19 +236,22 @@ class FeatureBank:
         stat = Path(path).stat()
         c = self.model.config
         key = json.dumps([str(Path(path).resolve()), stat.st_size, stat.st_mtime_ns, c.backbone, c.head_conv,
-                          c.circular_padding, self.fingerprint, list(self.size)])
+                          c.circular_padding, self.fingerprint, list(self.size)]
+                         + ([self.last] if self.last else []))  # (the key of a whole backbone's maps is kept)
         return self.cache_dir / f"{hashlib.sha1(key.encode()).hexdigest()}.pt"
 
     @torch.no_grad()
     def _compute(self, paths: list[Path]) -> list[torch.Tensor]:
         images = [torch.from_numpy(read_panorama(p, self.size)).permute(2, 0, 1) for p in paths]
         batch = torch.stack(images).to(self.device)
-        was = self.model.backbone.training
-        self.model.backbone.eval()
+        was = self.model.training
+        self.model.eval()
         try:
-            feats = self.model.backbone(torch.cat([batch, torch.flip(batch, dims=(-1,))]))
+            both = torch.cat([batch, torch.flip(batch, dims=(-1,))])
+            backbone = self.model.backbone
+            feats = backbone.features_before(both, self.last) if self.last else backbone(both)
         finally:
-            self.model.backbone.train(was)
+            self.model.train(was)  # GPRNet.train keeps the backbone's BatchNorm in eval mode
         feats = feats.to(torch.float16).cpu()
         n = len(paths)
         return [torch.stack([feats[i], feats[n + i]]) for i in range(n)]
@@ -339,16 +356,21 @@ class LossModule(nn.Module):
     """The network and its losses as one module, so DistributedDataParallel sees one forward.
 
     ``forward(a, b, targets, features=False)``: a and b are image batches, or with ``features=True``
-    backbone feature maps (the frozen-backbone path).
+    backbone feature maps (the frozen-backbone path), or with ``last`` the maps before the backbone's last
+    this many blocks, which then run here.
     """
 
-    def __init__(self, model: GPRNet, loss_config: LossConfig, cycle: bool):
+    def __init__(self, model: GPRNet, loss_config: LossConfig, cycle: bool, last: int = 0):
         super().__init__()
         self.model = model
         self.loss_config = loss_config
         self.cycle = cycle
+        self.last = last
 
     def forward(self, a, b, targets, features: bool = False):
+        if features and self.last:
+            maps = self.model.backbone.features_after(torch.cat([a, b]), self.last)
+            a, b = maps[: len(a)], maps[len(a):]
         memory = self.model.encode_features(a, b) if features else self.model.encode(a, b)
         pred = self.model.decode_columns(memory, targets.u)
         cycle_back = cycle_correspondence(self.model, memory, targets.correspondence) if self.cycle else None
@@ -356,18 +378,39 @@ class LossModule(nn.Module):
 
 
 def freeze_all_but(model: GPRNet, parts: tuple[str, ...]) -> None:
-    """Leave only the parameters of the named parts of ``model`` (its child modules or parameters) to
-    train."""
+    """Leave only the parameters of the named parts of ``model`` to train: its child modules or parameters
+    (``boundary_head``), or any module or parameter below them by its dotted path
+    (``backbone.trunk._blocks.15``: the backbone's last block)."""
     children = dict(model.named_children()) | dict(model.named_parameters(recurse=False))
-    unknown = sorted(set(parts) - set(children))
+    modules, params = dict(model.named_modules()), dict(model.named_parameters())
+    unknown = sorted(name for name in parts if name not in modules and name not in params)
     if unknown:
         raise InputError(f"--train-only: the network has no part {', '.join(unknown)} (it has "
-                         f"{', '.join(sorted(children))})")
+                         f"{', '.join(sorted(children))}, and the modules below them by dotted path)")
     for p in model.parameters():
         p.requires_grad_(False)
     for name in parts:
-        part = children[name]
-        for p in part.parameters() if isinstance(part, nn.Module) else [part]:
+        for p in modules[name].parameters() if name in modules else [params[name]]:
+            p.requires_grad_(True)
+
+
+def _train_last_blocks(model: GPRNet, last: int) -> None:
+    """Let the backbone's last ``last`` blocks train, if they all work at its final stride."""
+    blocks = model.backbone.blocks()
+    if last > len(blocks):
+        raise InputError(f"--backbone-blocks {last}: the backbone has {len(blocks)} blocks")
+    c = model.config
+    was = model.training
+    model.eval()
+    with torch.no_grad():
+        before = model.backbone.features_before(torch.zeros(1, 3, c.image_height, c.image_width), last)
+    model.train(was)  # GPRNet.train keeps the backbone's BatchNorm in eval mode
+    final = -(-c.image_width // model.backbone.stride)
+    if before.shape[-1] != final:
+        raise InputError(f"--backbone-blocks {last}: the first of those blocks works on maps {before.shape[-1]} "
+                         f"wide, not at the backbone's final stride ({final}); take fewer blocks")
+    for block in blocks[len(blocks) - last:]:
+        for p in block.parameters():
             p.requires_grad_(True)
 
 
@@ -473,9 +516,11 @@ def train(
         for p in model.backbone.parameters():
             p.requires_grad_(False)
     if config.train_only:
-        if config.freeze_backbone and "backbone" in config.train_only:
+        if config.freeze_backbone and any(name.split(".")[0] == "backbone" for name in config.train_only):
             raise InputError("--train-only backbone needs --train-backbone (a frozen backbone's maps are cached)")
         freeze_all_but(model, config.train_only)
+    if config.backbone_blocks:
+        _train_last_blocks(model, config.backbone_blocks)
     optimizer = make_optimizer(model, config)
     if resume and (out / "optimizer.pt").exists():
         optimizer.load_state_dict(torch.load(out / "optimizer.pt", map_location=dist.device))
@@ -483,10 +528,11 @@ def train(
 
     size = (model_config.image_width, model_config.image_height)
     dataset = PairDataset(train_pairs, size, model_config.num_queries, config.augment, config.seed)
-    bank = FeatureBank(model, size, dist.device, config.feature_cache) if config.freeze_backbone else None
+    bank = (FeatureBank(model, size, dist.device, config.feature_cache, config.backbone_blocks)
+            if config.freeze_backbone else None)
     if bank is not None:
         _fill_bank(bank, train_pairs, dist)
-    module = LossModule(model, LossConfig(), config.cycle)
+    module = LossModule(model, LossConfig(), config.cycle, config.backbone_blocks)
     if dist.world > 1:
         module = nn.parallel.DistributedDataParallel(
             module, device_ids=[dist.device] if dist.device.type == "cuda" else None

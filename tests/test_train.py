@@ -176,3 +176,73 @@ def test_train_only_the_boundary_head_leaves_every_other_weight(synth_tour, tmp_
         train(TrainConfig(out=str(tmp_path / "c"), steps=1, init=init, train_only=("boundary",), **common))
     with pytest.raises(InputError, match="needs --train-backbone"):
         train(TrainConfig(out=str(tmp_path / "d"), steps=1, init=init, train_only=("backbone",), **common))
+    with pytest.raises(InputError, match="needs --train-backbone"):
+        train(TrainConfig(out=str(tmp_path / "d"), steps=1, init=init, train_only=("backbone.trunk",), **common))
+
+
+def test_train_only_a_backbone_block_by_its_dotted_path(synth_tour, tmp_path):
+    """``--train-backbone --train-only backbone.trunk._blocks.15 --train-only boundary_head``: the
+    backbone's last block and the boundary head change, nothing else."""
+    from gprcli.errors import InputError
+    from gprcli.model.checkpoint import load_checkpoint
+    from gprcli.train import train
+
+    common = dict(data=(str(synth_tour.parent),), val_data=(str(synth_tour.parent),), batch_size=1,
+                  val_every=100, val_pairs=1, workers=0, threads=1, model=TINY_MODEL, warmup=0)
+    train(TrainConfig(out=str(tmp_path / "a"), steps=1, lr=0.0, **common))
+    init = str(tmp_path / "a" / "last.safetensors")
+    parts = ("backbone.trunk._blocks.15", "boundary_head")
+    train(TrainConfig(out=str(tmp_path / "b"), steps=3, lr=1e-2, backbone_lr=1e-2, init=init, train_only=parts,
+                      freeze_backbone=False, **common))
+    a, _, _ = load_checkpoint(init)
+    b, _, _ = load_checkpoint(tmp_path / "b" / "last.safetensors")
+    changed = {name for (name, pa), pb in zip(a.state_dict().items(), b.state_dict().values(), strict=True)
+               if not torch.equal(pa, pb)}
+    assert any(name.startswith("backbone.trunk._blocks.15.") for name in changed)
+    assert any(name.startswith("boundary_head.") for name in changed)
+    assert all(name.startswith(parts) for name in changed), sorted(changed)
+    with pytest.raises(InputError, match="no part backbone.trunk._blocks.99"):
+        train(TrainConfig(out=str(tmp_path / "c"), steps=1, init=init, train_only=("backbone.trunk._blocks.99",),
+                          freeze_backbone=False, **common))
+
+
+def test_backbone_blocks_train_the_last_blocks_on_cached_maps(synth_tour, tmp_path):
+    """``--backbone-blocks 1``: the maps before the backbone's last block are cached, the block trains
+    with the transformer and heads, the rest of the backbone stays as it was."""
+    from gprcli.errors import InputError
+    from gprcli.model.checkpoint import load_checkpoint
+    from gprcli.train import train
+
+    common = dict(data=(str(synth_tour.parent),), val_data=(str(synth_tour.parent),), batch_size=1,
+                  val_every=100, val_pairs=1, workers=0, threads=1, model=TINY_MODEL, warmup=0)
+    train(TrainConfig(out=str(tmp_path / "a"), steps=1, lr=0.0, **common))
+    init = str(tmp_path / "a" / "last.safetensors")
+    a, _, _ = load_checkpoint(init)
+    image = torch.rand(2, 3, TINY_MODEL["image_height"], TINY_MODEL["image_width"])
+    with torch.no_grad():
+        split = a.backbone.features_after(a.backbone.features_before(image, 3), 3)
+        assert torch.allclose(split, a.backbone(image), atol=1e-5)
+    cache = tmp_path / "cache"
+    train(TrainConfig(out=str(tmp_path / "b"), steps=3, lr=1e-2, backbone_lr=1e-2, init=init, backbone_blocks=1,
+                      feature_cache=str(cache), **common))
+    b, _, _ = load_checkpoint(tmp_path / "b" / "last.safetensors")
+    changed = {name for (name, pa), pb in zip(a.state_dict().items(), b.state_dict().values(), strict=True)
+               if not torch.equal(pa, pb)}
+    assert any(name.startswith("backbone.trunk._blocks.15.") for name in changed)
+    assert any(not name.startswith("backbone.") for name in changed)
+    assert all(name.startswith("backbone.trunk._blocks.15.") or not name.startswith("backbone.")
+               for name in changed), sorted(changed)
+    maps = torch.load(next(cache.glob("*.pt")))
+    assert maps.shape[1] == 192  # the input of the last block (192 -> 320 channels)
+    # Its BatchNorm stays in eval mode, as the frozen backbone's: with no learning rate nothing moves, not
+    # even the running statistics, whether the maps are computed in the run or read from the cache.
+    for run, cached in (("y", ""), ("z", str(cache))):
+        train(TrainConfig(out=str(tmp_path / run), steps=2, lr=0.0, backbone_lr=0.0, init=init, backbone_blocks=1,
+                          feature_cache=cached, **common))
+        z, _, _ = load_checkpoint(tmp_path / run / "last.safetensors")
+        assert all(torch.equal(pa, pz) for pa, pz in zip(a.state_dict().values(), z.state_dict().values(),
+                                                         strict=True)), run
+    with pytest.raises(InputError, match="take fewer blocks"):
+        train(TrainConfig(out=str(tmp_path / "c"), steps=1, init=init, backbone_blocks=5, **common))
+    with pytest.raises(InputError, match="trains all of it"):
+        TrainConfig(backbone_blocks=1, freeze_backbone=False)

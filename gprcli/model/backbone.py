@@ -173,8 +173,18 @@ class EfficientNetLite0(nn.Module):
 
     def extract_features(self, x: torch.Tensor) -> torch.Tensor:
         """(B, 3, H, W) normalised -> (B, out_channels, ceil(H / 32), ceil(W / 32))."""
+        return self.features_after(self.features_before(x, 0), 0)
+
+    def features_before(self, x: torch.Tensor, last: int) -> torch.Tensor:
+        """The maps of normalised images (B, 3, H, W) before the ``last`` blocks (0: after every block)."""
         x = F.relu6(self._bn0(self._conv_stem(x)))
-        for block in self._blocks:
+        for block in self._blocks[: len(self._blocks) - last]:
+            x = block(x)
+        return x
+
+    def features_after(self, x: torch.Tensor, last: int) -> torch.Tensor:
+        """:meth:`features_before`'s maps through the ``last`` blocks and the head: the feature maps."""
+        for block in self._blocks[len(self._blocks) - last:]:
             x = block(x)
         if self.include_head:
             x = F.relu6(self._bn1(self._conv_head(x)))
@@ -350,6 +360,23 @@ class Backbone(nn.Module):
         if isinstance(self.trunk, EfficientNetLite0):
             return self.trunk.extract_features(x)
         return self.trunk(x)
+
+    def blocks(self) -> nn.ModuleList:
+        """The trunk's blocks, in order (EfficientNet-Lite0 only)."""
+        if not isinstance(self.trunk, EfficientNetLite0):
+            raise InputError("training the backbone's last blocks on cached maps needs efficientnet-lite0")
+        return self.trunk._blocks
+
+    def features_before(self, image: torch.Tensor, last: int) -> torch.Tensor:
+        """Images (B, 3, H, W), RGB in [0, 1] -> the maps before the trunk's ``last`` blocks, which
+        :meth:`features_after` finishes: ``features_after(features_before(x, k), k) == forward(x)``."""
+        self.blocks()
+        return self.trunk.features_before((image - self.mean) / self.std, last)
+
+    def features_after(self, maps: torch.Tensor, last: int) -> torch.Tensor:
+        """:meth:`features_before`'s maps through the trunk's ``last`` blocks: the feature maps."""
+        self.blocks()
+        return self.trunk.features_after(maps, last)
 
 
 def build_backbone(name: str, *, pretrained: bool = True, weights: str | os.PathLike | None = None,

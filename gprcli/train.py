@@ -84,8 +84,9 @@ class TrainConfig:
             only); every training panorama's maps are computed once, up front, in batches.
         init: start from this checkpoint's weights (its model config replaces ``model``), with a fresh
             optimiser and step count (unlike ``--resume``).
-        train_only: names of the network's parts (its attributes, e.g. ``"boundary_head"``) that train;
-            every other weight stays as initialised (empty: all but a frozen backbone train). With
+        train_only: names of the network's parts (its attributes, e.g. ``"boundary_head"``, or dotted paths
+            below them, :func:`freeze_all_but`) that train, with the last ``backbone_blocks``; every other
+            weight stays as initialised (empty: all but a frozen backbone train). With
             ``("boundary_head",)`` a fine-tune changes the layouts and leaves the correspondences,
             co-visibility and so the registration's proposals exactly as they were.
         workers: data-loading processes per training process.

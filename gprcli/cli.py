@@ -235,7 +235,8 @@ def train_command(
         0, min=0, help="Columns per view the losses use in each step, drawn at random (0: all)."
     ),
     train_only: list[str] | None = typer.Option(
-        None, "--train-only", help="Train only this part of the network (e.g. boundary_head); repeat for several."
+        None, "--train-only", help="Train only this part of the network (e.g. boundary_head, or a dotted path "
+        "such as backbone.trunk._blocks.15 with --train-backbone); repeat for several."
     ),
     feature_cache: Path | None = typer.Option(
         None, "--feature-cache", help="Folder that keeps the frozen backbone's feature maps between runs."

@@ -396,21 +396,17 @@ def freeze_all_but(model: GPRNet, parts: tuple[str, ...]) -> None:
 
 
 def _train_last_blocks(model: GPRNet, last: int) -> None:
-    """Let the backbone's last ``last`` blocks train, if they all work at its final stride."""
+    """Let the backbone's last ``last`` blocks train, if none of them changes the stride (so the maps before
+    them are at the final stride and roll with the feature columns)."""
     blocks = model.backbone.blocks()
     if last > len(blocks):
         raise InputError(f"--backbone-blocks {last}: the backbone has {len(blocks)} blocks")
-    c = model.config
-    was = model.training
-    model.eval()
-    with torch.no_grad():
-        before = model.backbone.features_before(torch.zeros(1, 3, c.image_height, c.image_width), last)
-    model.train(was)  # GPRNet.train keeps the backbone's BatchNorm in eval mode
-    final = -(-c.image_width // model.backbone.stride)
-    if before.shape[-1] != final:
-        raise InputError(f"--backbone-blocks {last}: the first of those blocks works on maps {before.shape[-1]} "
-                         f"wide, not at the backbone's final stride ({final}); take fewer blocks")
-    for block in blocks[len(blocks) - last:]:
+    first = len(blocks) - last
+    strided = [first + i for i, block in enumerate(blocks[first:]) if block._depthwise_conv.stride[0] != 1]
+    if strided:
+        raise InputError(f"--backbone-blocks {last}: block {strided[-1]} of those halves the maps, so the maps "
+                         f"before them are not at the backbone's final stride; take fewer blocks")
+    for block in blocks[first:]:
         for p in block.parameters():
             p.requires_grad_(True)
 

@@ -126,18 +126,26 @@ def directions_given_rotations(
     return fits
 
 
+def inlier_mask_at(
+    rotation_deg: float, phi_deg: float, bearings_a: np.ndarray, bearings_b: np.ndarray, width: int,
+    config: BearingConfig = BearingConfig(),
+) -> np.ndarray:
+    """(M,) which matches fit one full direction hypothesis (the inliers :func:`directions_given_rotations`
+    counts), e.g. a translation another cue proposed."""
+    if len(bearings_a) == 0:
+        return np.zeros(0, bool)
+    threshold = config.threshold_px * 2.0 * math.pi / width
+    inlier, _ = _inliers(math.radians(rotation_deg), np.array([math.radians(phi_deg)]),
+                         np.asarray(bearings_a, np.float64), np.asarray(bearings_b, np.float64), threshold)
+    return inlier[0]
+
+
 def inliers_at(
     rotation_deg: float, phi_deg: float, bearings_a: np.ndarray, bearings_b: np.ndarray, width: int,
     config: BearingConfig = BearingConfig(),
 ) -> int:
-    """How many matches fit one full direction hypothesis (the count :func:`directions_given_rotations`
-    maximises), e.g. a translation another cue proposed."""
-    if len(bearings_a) == 0:
-        return 0
-    threshold = config.threshold_px * 2.0 * math.pi / width
-    inlier, _ = _inliers(math.radians(rotation_deg), np.array([math.radians(phi_deg)]),
-                         np.asarray(bearings_a, np.float64), np.asarray(bearings_b, np.float64), threshold)
-    return int(inlier.sum())
+    """How many matches fit one full direction hypothesis (:func:`inlier_mask_at`)."""
+    return int(inlier_mask_at(rotation_deg, phi_deg, bearings_a, bearings_b, width, config).sum())
 
 
-__all__ = ["BearingConfig", "BearingFit", "directions_given_rotations", "inliers_at"]
+__all__ = ["BearingConfig", "BearingFit", "directions_given_rotations", "inlier_mask_at", "inliers_at"]

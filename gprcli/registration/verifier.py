@@ -9,7 +9,8 @@ For each rotation (:mod:`gprcli.registration.hypotheses`):
    which the layouts fit best (:func:`~gprcli.registration.outline.best_length_along`), the network's
    translation, and the bearings' best direction within ``near_window_deg`` of the network's (with its
    layout length).
-4. Each pose is scored (:func:`score`) by the SIFT matches that fit it and by the layout cue, its
+4. Each pose is scored (:func:`score`) by the SIFT matches that fit it (those whose point would lie
+   beyond a view's outline at half weight, :func:`outside_outlines`) and by the layout cue, its
    :func:`~gprcli.registration.outline.layout_agreement`, weighted by how consistent the two layouts
    prove to be (:func:`layout_weight`), and by the network's vote for its rotation, weighted by the
    network's own confidence (:func:`network_vote`).
@@ -32,10 +33,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from gprcli.geometry.equirect import lon_to_u
 from gprcli.geometry.pose import Pose, wrap_degrees
+from gprcli.geometry.upright import triangulate
 from gprcli.layout import Layout
 from gprcli.registration.appearance import AppearanceConfig, log_odds
-from gprcli.registration.bearings import BearingConfig, BearingFit, directions_given_rotations, inliers_at
+from gprcli.registration.bearings import BearingConfig, BearingFit, directions_given_rotations, inlier_mask_at
 from gprcli.registration.hypotheses import Hypothesis, HypothesisConfig, rotation_hypotheses
 from gprcli.registration.network import match_points, translation_given_rotation
 from gprcli.registration.outline import best_length_along, layout_agreement, refine_pose
@@ -72,6 +75,12 @@ class VerifierConfig:
             45 deg of it, at full confidence (:func:`network_vote`).
         network_confidence: (low, high) of the network registration's confidence between which its vote
             ramps from none to full.
+        outside_weight: what a SIFT inlier is worth in :func:`score` when its triangulated point lies beyond
+            either view's outline (:func:`outside_outlines`). A camera sees nothing behind a wall, so under
+            the right pose and right layouts there are none, while a wrong pose's chance inliers land
+            anywhere; not nothing, since a layout may close across an opening its camera sees through.
+        outside_tolerance: a point lies beyond an outline when its horizontal distance from the camera exceeds
+            the outline's depth there by more than this fraction of it plus this many camera heights.
         margin_scale: the margin (in score units) at which the confidence is 0.73 (logistic of 1).
         margin_offset: the margin at which it is 0.5.
         appearance: settings of the appearance cue.
@@ -93,6 +102,8 @@ class VerifierConfig:
     consistency: tuple[float, float] = (0.8, 0.95)
     network_vote: float = 40.0
     network_confidence: tuple[float, float] = (0.25, 0.5)
+    outside_weight: float = 0.5
+    outside_tolerance: float = 0.15
     margin_scale: float = 2.0
     margin_offset: float = 2.0
     appearance: AppearanceConfig = field(default_factory=AppearanceConfig)
@@ -110,12 +121,13 @@ class Evidence:
     network_inliers: int
     agreement: float
     translation_source: str
+    outside_inliers: int = 0
 
     def to_dict(self, score: float) -> dict:
         return {"rotation_deg": self.pose.rotation_deg, "source": self.hypothesis.source,
                 "translation": list(self.pose.translation), "translation_source": self.translation_source,
-                "bearing_inliers": self.bearing_inliers, "network_inliers": self.network_inliers,
-                "agreement": self.agreement, "score": score}
+                "bearing_inliers": self.bearing_inliers, "outside_inliers": self.outside_inliers,
+                "network_inliers": self.network_inliers, "agreement": self.agreement, "score": score}
 
 
 def layout_weight(evidence: list[Evidence], config: VerifierConfig) -> float:
@@ -153,10 +165,33 @@ def network_vote(rotation_deg: float, network: tuple[float, float] | None, confi
     return config.network_vote * float(np.clip((confidence - low) / max(high - low, 1e-9), 0.0, 1.0))
 
 
-def score(evidence: Evidence, agreement_weight: float, vote: float = 0.0) -> float:
-    """A candidate pose's score, in units of SIFT inliers: the matches that fit it, its layout agreement
-    at ``agreement_weight`` (:func:`layout_weight`) and the network's ``vote`` (:func:`network_vote`)."""
-    return evidence.bearing_inliers + agreement_weight * evidence.agreement + vote
+def score(evidence: Evidence, agreement_weight: float, vote: float = 0.0, outside_weight: float = 1.0) -> float:
+    """A candidate pose's score, in units of SIFT inliers: the matches that fit it (those beyond an outline
+    at ``outside_weight``, :attr:`VerifierConfig.outside_weight`), its layout agreement at
+    ``agreement_weight`` (:func:`layout_weight`) and the network's ``vote`` (:func:`network_vote`)."""
+    inliers = evidence.bearing_inliers - (1.0 - outside_weight) * evidence.outside_inliers
+    return inliers + agreement_weight * evidence.agreement + vote
+
+
+def outside_outlines(pose: Pose, bearings_a: np.ndarray, bearings_b: np.ndarray, layout_a: Layout,
+                     layout_b: Layout, tolerance: float = 0.15) -> int:
+    """How many matches, triangulated under ``pose`` (its length included), lie beyond either view's outline.
+
+    A point that both cameras see lies inside both rooms: no farther from each camera, along the plan
+    direction of its bearing, than that view's boundary (:meth:`~gprcli.layout.Layout.depth_at`), give or
+    take ``tolerance`` of it plus ``tolerance`` camera heights. ``bearings_a``/``bearings_b``: (M, 3) the
+    matches (inliers of the pose) in each view's frame. Returns 0 for a pose without a translation.
+    """
+    length = float(np.linalg.norm(pose.t))
+    if length <= 0 or len(bearings_a) == 0:
+        return 0
+    lam_a, lam_b, _ = triangulate(np.radians(pose.rotation_deg), math.atan2(*pose.t), bearings_a, bearings_b)
+    beyond = np.zeros(len(bearings_a), bool)
+    for lam, f, layout in ((lam_a, bearings_a, layout_a), (lam_b, bearings_b, layout_b)):
+        distance = length * lam * np.hypot(f[:, 0], f[:, 2])
+        depth = layout.depth_at(lon_to_u(np.arctan2(f[:, 0], f[:, 2])))
+        beyond |= distance > depth * (1.0 + tolerance) + tolerance
+    return int(beyond.sum())
 
 
 def _logistic(x: float) -> float:
@@ -236,15 +271,17 @@ def gather_evidence(
             candidates.append(("none", pose, layout_agreement(pose, layout_a, layout_b, prediction, ransac)))
         for source, pose, agreement in candidates:
             if source == "bearings":
-                count = fit.inliers
+                mask = fit.inlier_mask
             elif source == "bearings near gprnet":
-                count = near.inliers
+                mask = near.inlier_mask
             elif matches is not None and np.linalg.norm(pose.t) > 0:
-                count = inliers_at(rotation, math.degrees(math.atan2(*pose.t)), matches.bearings_a,
-                                   matches.bearings_b, matches.width, config.bearing)
+                mask = inlier_mask_at(rotation, math.degrees(math.atan2(*pose.t)), matches.bearings_a,
+                                      matches.bearings_b, matches.width, config.bearing)
             else:
-                count = 0
-            out.append(Evidence(hypothesis, pose, count, n_net, agreement, source))
+                mask = np.zeros(0, bool)
+            outside = (outside_outlines(pose, matches.bearings_a[mask], matches.bearings_b[mask], layout_a, layout_b,
+                                        config.outside_tolerance) if mask.any() else 0)
+            out.append(Evidence(hypothesis, pose, int(mask.sum()), n_net, agreement, source, outside))
     return out
 
 
@@ -294,7 +331,8 @@ def verify(
     hypotheses = rotation_hypotheses(*frames, proposals, config.hypotheses)
     evidence = gather_evidence(hypotheses, layout_a, layout_b, prediction, matches, config, ransac)
     weight = layout_weight(evidence, config)
-    scores = [score(e, weight, network_vote(e.pose.rotation_deg, network, config)) for e in evidence]
+    scores = [score(e, weight, network_vote(e.pose.rotation_deg, network, config), config.outside_weight)
+              for e in evidence]
     best, margin = choose(evidence, scores, config)
     winner = evidence[best]
     tentative = 0 if matches is None else len(matches)
@@ -324,5 +362,5 @@ def verify(
     return Registration("ok", winner.pose, "", winner.bearing_inliers, tentative, value, method, extra)
 
 
-__all__ = ["VerifierConfig", "Evidence", "layout_weight", "network_vote", "score", "confidence_from_margin",
-           "confidence", "gather_evidence", "choose", "verify"]
+__all__ = ["VerifierConfig", "Evidence", "layout_weight", "network_vote", "score", "outside_outlines",
+           "confidence_from_margin", "confidence", "gather_evidence", "choose", "verify"]

@@ -22,6 +22,8 @@ from gprcli.registration.verifier import (
     confidence_from_margin,
     layout_weight,
     network_vote,
+    outside_outlines,
+    score,
     verify,
 )
 from gprcli.sift import match_panoramas
@@ -187,6 +189,41 @@ def test_layout_weight_grows_with_how_well_the_layouts_fit():
     assert layout_weight([evidence(0.3), evidence(0.75)], config) == pytest.approx(2.0)
     assert layout_weight([evidence(0.875)], config) == pytest.approx(27.0)
     assert layout_weight([evidence(0.5), evidence(0.99)], config) == pytest.approx(52.0)
+
+
+def _points_seen(pose: Pose, points: np.ndarray):
+    """Unit bearings of 3D points (X, Y, Z in A's frame) from A (origin) and from B (``pose``)."""
+    in_b = rotate_y(points - np.array([pose.t[0], 0.0, pose.t[1]]), -pose.rotation_rad)
+    return (points / np.linalg.norm(points, axis=1, keepdims=True),
+            in_b / np.linalg.norm(in_b, axis=1, keepdims=True))
+
+
+def test_matches_of_points_beyond_a_wall_are_counted_outside_the_outlines(square_pair):
+    layout_a, layout_b, _, _, _ = square_pair
+    rng = np.random.default_rng(3)
+    inside = np.stack([rng.uniform(-HALF + 0.1, HALF - 0.1, 40) + CENTRE[0], rng.uniform(-1.0, CEILING, 40),
+                       rng.uniform(-HALF + 0.1, HALF - 0.1, 40) + CENTRE[1]], -1)
+    on_walls = inside.copy()
+    on_walls[:20, 0] = CENTRE[0] + HALF  # the room's east wall
+    on_walls[20:, 2] = CENTRE[1] - HALF  # and its south wall
+    beyond = on_walls.copy()
+    beyond[:20, 0] += 1.5  # 1.5 camera heights behind those walls
+    beyond[20:, 2] -= 1.5
+    assert outside_outlines(GT, *_points_seen(GT, inside), layout_a, layout_b) == 0
+    assert outside_outlines(GT, *_points_seen(GT, on_walls), layout_a, layout_b) == 0
+    assert outside_outlines(GT, *_points_seen(GT, beyond), layout_a, layout_b) == 40
+    # The same matches under twice the length triangulate twice as far: beyond the walls.
+    double = Pose(GT.rotation_deg, tuple(2.0 * GT.t))
+    assert outside_outlines(double, *_points_seen(GT, on_walls), layout_a, layout_b) == 40
+    assert outside_outlines(Pose(GT.rotation_deg, (0.0, 0.0)), *_points_seen(GT, beyond), layout_a, layout_b) == 0
+
+
+def test_score_counts_inliers_beyond_an_outline_at_the_outside_weight():
+    evidence = Evidence(Hypothesis(0.0, "walls+0"), Pose(0.0, (1.0, 0.0)), 10, 0, 0.5, "bearings", 4)
+    assert score(evidence, 2.0) == pytest.approx(11.0)
+    assert score(evidence, 2.0, vote=3.0, outside_weight=0.5) == pytest.approx(12.0)
+    assert score(evidence, 2.0, outside_weight=0.0) == pytest.approx(7.0)
+    assert evidence.to_dict(12.0)["outside_inliers"] == 4
 
 
 def test_panoramas_that_look_like_different_rooms_fail_where_the_geometry_is_weak(square_pair):

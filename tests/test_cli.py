@@ -274,11 +274,11 @@ def test_unknown_method_and_mesh_suffix(pair, tiny_weights, tmp_path):
 
 
 def test_register_refuses_two_real_rooms_that_look_different(zind_sample, tmp_path):
-    """A pantry (pano_13) against a closet (pano_29) of the sample: 5 SIFT matches fit a pose by
-    chance, and the appearance says the rooms differ."""
+    """pano_21 against a closet (pano_29) of the sample: 6 SIFT matches fit a pose by chance, enough for
+    a margin that geometry alone would keep, and the appearance says the rooms differ."""
     panos = zind_sample / "000" / "panos"
     out = tmp_path / "pose.json"
-    result = invoke("register", panos / "floor_01_partial_room_03_pano_13.jpg",
+    result = invoke("register", panos / "floor_01_partial_room_14_pano_21.jpg",
                     panos / "floor_01_partial_room_02_pano_29.jpg", "-o", out)
     assert result.exit_code == 3, result.output
     doc = json.loads(out.read_text())

@@ -35,13 +35,18 @@ CENTRE, HALF = np.array([-0.6, 0.4]), 2.5  # the square room in A's frame (X, Z)
 CEILING = 1.6  # above the camera
 
 
+def _points_seen(pose: Pose, points: np.ndarray):
+    """Unit bearings of 3D points (X, Y, Z in A's frame) from A (origin) and from B (``pose``)."""
+    in_b = rotate_y(points - np.array([pose.t[0], 0.0, pose.t[1]]), -pose.rotation_rad)
+    return (points / np.linalg.norm(points, axis=1, keepdims=True),
+            in_b / np.linalg.norm(in_b, axis=1, keepdims=True))
+
+
 def _bearings(pose: Pose, m: int = 200, seed: int = 0):
     """Unit bearings of m random points of a room-sized box seen from A (origin) and B (``pose``)."""
     rng = np.random.default_rng(seed)
     points = np.stack([rng.uniform(-4, 4, m), rng.uniform(-1, 1.6, m), rng.uniform(-4, 4, m)], -1)
-    fa = points / np.linalg.norm(points, axis=1, keepdims=True)
-    in_b = rotate_y(points - np.array([pose.t[0], 0.0, pose.t[1]]), -pose.rotation_rad)
-    return fa, in_b / np.linalg.norm(in_b, axis=1, keepdims=True)
+    return _points_seen(pose, points)
 
 
 def test_bearing_cue_recovers_the_direction_and_prefers_the_right_rotation():
@@ -189,13 +194,6 @@ def test_layout_weight_grows_with_how_well_the_layouts_fit():
     assert layout_weight([evidence(0.3), evidence(0.75)], config) == pytest.approx(2.0)
     assert layout_weight([evidence(0.875)], config) == pytest.approx(27.0)
     assert layout_weight([evidence(0.5), evidence(0.99)], config) == pytest.approx(52.0)
-
-
-def _points_seen(pose: Pose, points: np.ndarray):
-    """Unit bearings of 3D points (X, Y, Z in A's frame) from A (origin) and from B (``pose``)."""
-    in_b = rotate_y(points - np.array([pose.t[0], 0.0, pose.t[1]]), -pose.rotation_rad)
-    return (points / np.linalg.norm(points, axis=1, keepdims=True),
-            in_b / np.linalg.norm(in_b, axis=1, keepdims=True))
 
 
 def test_matches_of_points_beyond_a_wall_are_counted_outside_the_outlines(square_pair):

@@ -5,7 +5,7 @@ the verifier's threshold off (every pair gets its best pose and a confidence):
 
 - every same-room pair of the data (a pose is right when both its rotation and its translation direction
   are within 10 degrees of the ground truth);
-- ``--different`` pairs of panoramas of different complete rooms of one tour (spread evenly over all such
+- ``--different`` pairs of panoramas of different complete rooms of one tour's floor (spread evenly over all such
   pairs), which should be rejected unless their pose is right: two rooms of one home can share what they
   see (a doorway, the room beyond an opening), and a pose that agrees with the floor plan's (the two panos'
   ``floor_plan_transformation``, both errors under 10 degrees) is a right registration, counted apart;
@@ -100,7 +100,7 @@ def main() -> None:
             looks["right same-room"].append(looks_at[pair.a.key, pair.b.key])
         print(f"same      {pair.key:40s} conf {conf:.3f} {'right' if right else 'WRONG'}", file=sys.stderr)
     others = [(a, b) for a, b in combinations(sorted(panos, key=lambda p: p.key), 2)
-              if a.floor == b.floor and a.complete_room != b.complete_room]
+              if a.tour == b.tour and a.floor == b.floor and a.complete_room != b.complete_room]
     step = max(1, len(others) // max(args.different, 1))
     different = []  # (confidence, whether the pose agrees with the floor plan's)
     for a, b in others[::step][: args.different]:

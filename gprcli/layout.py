@@ -14,7 +14,6 @@ from gprcli.geometry.equirect import (
     ceiling_height_from_boundaries,
     column_centres,
     depth_to_points,
-    wrap_u,
 )
 from gprcli.geometry.polygon import from_shapely, largest_polygon, to_shapely
 from gprcli.geometry.walls import WallConfig, WallFit, fit_walls
@@ -49,12 +48,6 @@ class Layout:
     def points(self) -> np.ndarray:
         """(N, 2) per-column boundary points (X, Z)."""
         return depth_to_points(self.depth, self.u)
-
-    def depth_at(self, u: np.ndarray) -> np.ndarray:
-        """Horizon depth of the boundary at columns ``u`` (any shape), interpolated round the circle."""
-        u = wrap_u(np.asarray(u, dtype=np.float64))
-        ring = np.concatenate([self.u - 1.0, self.u, self.u + 1.0])
-        return np.interp(u, ring, np.tile(self.depth, 3))
 
 
 @dataclass(frozen=True)

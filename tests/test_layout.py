@@ -4,7 +4,7 @@ import pytest
 from gprcli.errors import GeometryError, InputError
 from gprcli.geometry import equirect as eq
 from gprcli.geometry.polygon import iou
-from gprcli.layout import Layout, LayoutConfig, dominant_direction, layout_from_boundaries
+from gprcli.layout import LayoutConfig, dominant_direction, layout_from_boundaries
 from tests.helpers import boundaries, room, visible_polygon
 
 
@@ -96,11 +96,3 @@ def test_layout_points_lie_on_boundaries():
     np.testing.assert_allclose(uu, u, atol=1e-12)
     np.testing.assert_allclose(d, layout.depth, atol=1e-12)
 
-
-def test_depth_at_interpolates_the_columns_round_the_circle():
-    u = eq.column_centres(4)  # 0.125, 0.375, 0.625, 0.875
-    layout = Layout(u, np.full(4, -0.5), np.full(4, 0.5), np.array([1.0, 2.0, 3.0, 5.0]), 2.0,
-                    np.zeros((0, 2)), np.zeros((0, 2)))
-    np.testing.assert_allclose(layout.depth_at(np.array([0.125, 0.25, 0.75])), [1.0, 1.5, 4.0])
-    # Past the last column the ring closes on the first: u = 1.0 and u = 0.0 are one column.
-    np.testing.assert_allclose(layout.depth_at(np.array([0.0, 1.0, 0.9375, -0.0625])), [3.0, 3.0, 4.0, 4.0])

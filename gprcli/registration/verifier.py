@@ -40,7 +40,7 @@ from gprcli.layout import Layout
 from gprcli.registration.appearance import AppearanceConfig, log_odds
 from gprcli.registration.bearings import BearingConfig, BearingFit, directions_given_rotations, inlier_mask_at
 from gprcli.registration.hypotheses import Hypothesis, HypothesisConfig, rotation_hypotheses
-from gprcli.registration.network import match_points, translation_given_rotation
+from gprcli.registration.network import match_points, sample_depth, translation_given_rotation
 from gprcli.registration.outline import best_length_along, layout_agreement, refine_pose
 from gprcli.registration.result import Registration
 from gprcli.registration.rigid import RansacConfig
@@ -178,7 +178,7 @@ def outside_outlines(pose: Pose, bearings_a: np.ndarray, bearings_b: np.ndarray,
     """How many matches, triangulated under ``pose`` (its length included), lie beyond either view's outline.
 
     A point that both cameras see lies inside both rooms: no farther from each camera, along the plan
-    direction of its bearing, than that view's boundary (:meth:`~gprcli.layout.Layout.depth_at`), give or
+    direction of its bearing, than that view's boundary (:func:`~gprcli.registration.network.sample_depth`), give or
     take ``tolerance`` of it plus ``tolerance`` camera heights. ``bearings_a``/``bearings_b``: (M, 3) the
     matches (inliers of the pose) in each view's frame. Returns 0 for a pose without a translation.
     """
@@ -189,7 +189,7 @@ def outside_outlines(pose: Pose, bearings_a: np.ndarray, bearings_b: np.ndarray,
     beyond = np.zeros(len(bearings_a), bool)
     for lam, f, layout in ((lam_a, bearings_a, layout_a), (lam_b, bearings_b, layout_b)):
         distance = length * lam * np.hypot(f[:, 0], f[:, 2])
-        depth = layout.depth_at(lon_to_u(np.arctan2(f[:, 0], f[:, 2])))
+        depth = sample_depth(layout.depth, layout.u, lon_to_u(np.arctan2(f[:, 0], f[:, 2])))
         beyond |= distance > depth * (1.0 + tolerance) + tolerance
     return int(beyond.sum())
 

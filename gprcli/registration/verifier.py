@@ -15,7 +15,9 @@ For each rotation (:mod:`gprcli.registration.hypotheses`):
    prove to be (:func:`layout_weight`), and by the network's vote for its rotation, weighted by the
    network's own confidence (:func:`network_vote`).
 
-The best-scored pose wins. Its confidence is the logistic of the margin over the
+The best-scored pose wins. Where the layouts gave its length, the matches' points give one too (they lie
+inside both rooms, those on a wall or the floor on its edge: :func:`length_from_matches`), and the two are
+mixed by how far the layouts prove consistent (:func:`choose_length`). Its confidence is the logistic of the margin over the
 best hypothesis of another rotation (:func:`confidence_from_margin`), less the appearance cue's evidence
 where the panoramas do not look like one room (:mod:`gprcli.registration.appearance`; consulted only
 where the geometric evidence is not decisive, :func:`confidence`). Two rotations the evidence cannot tell
@@ -44,6 +46,7 @@ from gprcli.registration.network import match_points, sample_depth, translation_
 from gprcli.registration.outline import best_length_along, layout_agreement, refine_pose
 from gprcli.registration.result import Registration
 from gprcli.registration.rigid import RansacConfig
+from gprcli.sift import robust_scale, scale_bounds
 from gprcli.types import Prediction
 
 if TYPE_CHECKING:
@@ -141,10 +144,50 @@ def layout_weight(evidence: list[Evidence], config: VerifierConfig) -> float:
     0.83 in 17 of 18 pairs; on synthetic validation pairs it was above 0.9 in most, and there the SIFT
     matches on tiled textures often favour a wrong translation direction that the layouts rule out.
     """
+    return config.agreement_weight + config.consistent_agreement_weight * layout_reliability(evidence, config)
+
+
+def layout_reliability(evidence: list[Evidence], config: VerifierConfig) -> float:
+    """How far the pair's layouts prove consistent, in [0, 1]: the pair's best agreement over all
+    candidate poses, ramped from ``consistency[0]`` (0) to ``consistency[1]`` (1) (:func:`layout_weight`)."""
     best = max((e.agreement for e in evidence), default=0.0)
     low, high = config.consistency
-    ramp = float(np.clip((best - low) / max(high - low, 1e-9), 0.0, 1.0))
-    return config.agreement_weight + config.consistent_agreement_weight * ramp
+    return float(np.clip((best - low) / max(high - low, 1e-9), 0.0, 1.0))
+
+
+def length_from_matches(pose: Pose, bearings_a: np.ndarray, bearings_b: np.ndarray, layout_a: Layout,
+                        layout_b: Layout) -> float | None:
+    """The translation length (camera heights) at which the matches' points reach the rooms' walls and floor.
+
+    Each match, triangulated along the pose's direction, bounds the length: its point lies inside both
+    views' outlines and above the floor, and the points on a wall or on the floor reach the bound
+    (:func:`~gprcli.sift.scale_bounds`); the length is the densest cluster of the bounds
+    (:func:`~gprcli.sift.robust_scale`), or None where fewer than five agree. ``bearings_a``/``bearings_b``:
+    (M, 3) the pose's inliers in each view's frame.
+    """
+    if len(bearings_a) == 0 or np.linalg.norm(pose.t) <= 0:
+        return None
+    bounds = scale_bounds(math.radians(pose.rotation_deg), math.atan2(*pose.t), bearings_a, bearings_b,
+                          layout_a.depth, layout_b.depth, layout_a.u)
+    return robust_scale(bounds)[0]
+
+
+def choose_length(pose: Pose, matched: float | None, reliability: float) -> Pose:
+    """The pose with its length taken from both cues: the layouts' best fit (the pose's own length) and the
+    matches' (:func:`length_from_matches`), their geometric mean weighted by how far the layouts prove
+    consistent (``reliability``, :func:`layout_reliability`).
+
+    The layouts' length is the one under which they fit each other best. Where they are poor, the best fit
+    can be far off: two partial rooms' outlines fit best laid nearly on top of each other (real pano_4 and
+    pano_8: 0.10 camera heights for 2.06), while the matches' points, which must lie inside both rooms,
+    give 2.09. On 17 real pairs the matches' length was within 20% wherever five bounds agreed (14 pairs),
+    the layouts' in 86% of them; on 99 synthetic test pairs, where the layouts are good, 95% and 96%.
+    """
+    length = float(np.linalg.norm(pose.t))
+    if matched is None or length <= 0:
+        return pose
+    mixed = math.exp(reliability * math.log(length) + (1.0 - reliability) * math.log(matched))
+    return Pose(pose.rotation_deg, tuple(np.asarray(pose.t) * (mixed / length)))
 
 
 def network_vote(rotation_deg: float, network: tuple[float, float] | None, config: VerifierConfig) -> float:
@@ -330,14 +373,22 @@ def verify(
     """
     hypotheses = rotation_hypotheses(*frames, proposals, config.hypotheses)
     evidence = gather_evidence(hypotheses, layout_a, layout_b, prediction, matches, config, ransac)
-    weight = layout_weight(evidence, config)
+    reliability = layout_reliability(evidence, config)
+    weight = config.agreement_weight + config.consistent_agreement_weight * reliability
     scores = [score(e, weight, network_vote(e.pose.rotation_deg, network, config), config.outside_weight)
               for e in evidence]
     best, margin = choose(evidence, scores, config)
     winner = evidence[best]
+    pose, matched = winner.pose, None
+    if winner.translation_source.startswith("bearings") and matches is not None and len(matches):
+        # The layouts gave this pose's length; the matches' points say where the walls are too.
+        mask = inlier_mask_at(pose.rotation_deg, math.degrees(math.atan2(*pose.t)), matches.bearings_a,
+                              matches.bearings_b, matches.width, config.bearing)
+        matched = length_from_matches(pose, matches.bearings_a[mask], matches.bearings_b[mask], layout_a, layout_b)
+        pose = choose_length(pose, matched, reliability)
     tentative = 0 if matches is None else len(matches)
     extra = {"hypotheses": [e.to_dict(x) for e, x in zip(evidence, scores, strict=True)], "margin": margin,
-             "layout_weight": weight,
+             "layout_weight": weight, "length_from_matches": matched,
              "rotation_from": winner.hypothesis.source, "translation_from": winner.translation_source,
              "verifier_confidence": confidence_from_margin(margin, config), "appearance_similarity": None,
              "translation_scale_known": True}
@@ -359,8 +410,9 @@ def verify(
                       f"with {winner.bearing_inliers} of {tentative} SIFT matches, margin {margin:.1f}; "
                       f"confidence {value:.2f} < {config.min_confidence:.2f})")
         return Registration.failed(reason, method, tentative, **extra)
-    return Registration("ok", winner.pose, "", winner.bearing_inliers, tentative, value, method, extra)
+    return Registration("ok", pose, "", winner.bearing_inliers, tentative, value, method, extra)
 
 
-__all__ = ["VerifierConfig", "Evidence", "layout_weight", "network_vote", "score", "outside_outlines",
-           "confidence_from_margin", "confidence", "gather_evidence", "choose", "verify"]
+__all__ = ["VerifierConfig", "Evidence", "layout_weight", "layout_reliability", "length_from_matches",
+           "choose_length", "network_vote", "score", "outside_outlines", "confidence_from_margin", "confidence",
+           "gather_evidence", "choose", "verify"]

@@ -19,8 +19,10 @@ from gprcli.registration.outline import best_length_along, layout_agreement
 from gprcli.registration.verifier import (
     Evidence,
     VerifierConfig,
+    choose_length,
     confidence_from_margin,
     layout_weight,
+    length_from_matches,
     network_vote,
     outside_outlines,
     score,
@@ -214,6 +216,31 @@ def test_matches_of_points_beyond_a_wall_are_counted_outside_the_outlines(square
     double = Pose(GT.rotation_deg, tuple(2.0 * GT.t))
     assert outside_outlines(double, *_points_seen(GT, on_walls), layout_a, layout_b) == 40
     assert outside_outlines(Pose(GT.rotation_deg, (0.0, 0.0)), *_points_seen(GT, beyond), layout_a, layout_b) == 0
+
+
+def test_the_matches_points_on_walls_and_floor_give_the_length(square_pair):
+    layout_a, layout_b, _, _, _ = square_pair
+    rng = np.random.default_rng(5)
+    points = np.stack([rng.uniform(-HALF + 0.2, HALF - 0.2, 60) + CENTRE[0], rng.uniform(-1.0, CEILING, 60),
+                       rng.uniform(-HALF + 0.2, HALF - 0.2, 60) + CENTRE[1]], -1)
+    points[:20, 0] = CENTRE[0] + HALF  # on the east wall
+    points[20:40, 2] = CENTRE[1] + HALF  # on the north wall
+    points[40:, 1] = -1.0  # on the floor
+    fa, fb = _points_seen(GT, points)
+    length = float(np.linalg.norm(GT.t))
+    for scale in (0.2, 1.0, 3.0):  # whatever length the pose came with: its direction is what counts
+        pose = Pose(GT.rotation_deg, tuple(scale * np.asarray(GT.t)))
+        assert length_from_matches(pose, fa, fb, layout_a, layout_b) == pytest.approx(length, rel=0.03)
+    assert length_from_matches(GT, fa[:2], fb[:2], layout_a, layout_b) is None  # too few to agree
+
+
+def test_choose_length_mixes_the_two_lengths_by_the_layouts_reliability():
+    pose = Pose(30.0, (0.6, 0.8))  # length 1
+    for reliability, expected in ((0.0, 4.0), (0.5, 2.0), (1.0, 1.0)):
+        chosen = choose_length(pose, 4.0, reliability)
+        assert chosen.rotation_deg == 30.0
+        np.testing.assert_allclose(chosen.t, np.array([0.6, 0.8]) * expected)
+    assert choose_length(pose, None, 0.0) is pose
 
 
 def test_score_counts_inliers_beyond_an_outline_at_the_outside_weight():

@@ -17,10 +17,11 @@ For each rotation (:mod:`gprcli.registration.hypotheses`):
 
 The best-scored pose wins. Where the layouts gave its length, the matches' points give one too (they lie
 inside both rooms, those on a wall or the floor on its edge: :func:`length_from_matches`), and the two are
-mixed by how far the layouts prove consistent (:func:`choose_length`). Its confidence is the logistic of the margin over the
-best hypothesis of another rotation (:func:`confidence_from_margin`), less the appearance cue's evidence
-where the panoramas do not look like one room (:mod:`gprcli.registration.appearance`; consulted only
-where the geometric evidence is not decisive, :func:`confidence`). Two rotations the evidence cannot tell
+mixed by how far the layouts prove consistent (:func:`choose_length`). Its confidence is the logistic of
+the margin over the best hypothesis of another rotation (:func:`confidence_from_margin`), less the
+appearance cue's evidence where the panoramas do not look like one room
+(:mod:`gprcli.registration.appearance`; consulted only where the geometric evidence is not decisive,
+:func:`confidence`). Two rotations the evidence cannot tell
 apart, two views that look like different rooms and share little geometric evidence, or a pair whose best
 pose fewer than ``min_bearing_inliers`` SIFT matches fit (no shared evidence: a blank image), is reported
 as failed instead of guessed.
@@ -221,8 +222,8 @@ def outside_outlines(pose: Pose, bearings_a: np.ndarray, bearings_b: np.ndarray,
     """How many matches, triangulated under ``pose`` (its length included), lie beyond either view's outline.
 
     A point that both cameras see lies inside both rooms: no farther from each camera, along the plan
-    direction of its bearing, than that view's boundary (:func:`~gprcli.registration.network.sample_depth`), give or
-    take ``tolerance`` of it plus ``tolerance`` camera heights. ``bearings_a``/``bearings_b``: (M, 3) the
+    direction of its bearing, than that view's boundary (:func:`~gprcli.registration.network.sample_depth`),
+    give or take ``tolerance`` of it plus ``tolerance`` camera heights. ``bearings_a``/``bearings_b``: (M, 3) the
     matches (inliers of the pose) in each view's frame. Returns 0 for a pose without a translation.
     """
     length = float(np.linalg.norm(pose.t))
@@ -373,8 +374,7 @@ def verify(
     """
     hypotheses = rotation_hypotheses(*frames, proposals, config.hypotheses)
     evidence = gather_evidence(hypotheses, layout_a, layout_b, prediction, matches, config, ransac)
-    reliability = layout_reliability(evidence, config)
-    weight = config.agreement_weight + config.consistent_agreement_weight * reliability
+    weight, reliability = layout_weight(evidence, config), layout_reliability(evidence, config)
     scores = [score(e, weight, network_vote(e.pose.rotation_deg, network, config), config.outside_weight)
               for e in evidence]
     best, margin = choose(evidence, scores, config)

@@ -10,7 +10,7 @@ For each rotation (:mod:`gprcli.registration.hypotheses`):
    translation, and the bearings' best direction within ``near_window_deg`` of the network's (with its
    layout length).
 4. Each pose is scored (:func:`score`) by the SIFT matches that fit it (those whose point would lie
-   beyond a view's outline at half weight, :func:`outside_outlines`) and by the layout cue, its
+   beyond both views' outlines at half weight, :func:`outside_outlines`) and by the layout cue, its
    :func:`~gprcli.registration.outline.layout_agreement`, weighted by how consistent the two layouts
    prove to be (:func:`layout_weight`), and by the network's vote for its rotation, weighted by the
    network's own confidence (:func:`network_vote`).
@@ -80,9 +80,9 @@ class VerifierConfig:
         network_confidence: (low, high) of the network registration's confidence between which its vote
             ramps from none to full.
         outside_weight: what a SIFT inlier is worth in :func:`score` when its triangulated point lies beyond
-            either view's outline (:func:`outside_outlines`). A camera sees nothing behind a wall, so under
+            both views' outlines (:func:`outside_outlines`). A camera sees nothing behind a wall, so under
             the right pose and right layouts there are none, while a wrong pose's chance inliers land
-            anywhere; not nothing, since a layout may close across an opening its camera sees through.
+            anywhere; not nothing, since both layouts may close across an opening their cameras see through.
         outside_tolerance: a point lies beyond an outline when its horizontal distance from the camera exceeds
             the outline's depth there by more than this fraction of it plus this many camera heights.
         margin_scale: the margin (in score units) at which the confidence is 0.73 (logistic of 1).
@@ -219,22 +219,25 @@ def score(evidence: Evidence, agreement_weight: float, vote: float = 0.0, outsid
 
 def outside_outlines(pose: Pose, bearings_a: np.ndarray, bearings_b: np.ndarray, layout_a: Layout,
                      layout_b: Layout, tolerance: float = 0.15) -> int:
-    """How many matches, triangulated under ``pose`` (its length included), lie beyond either view's outline.
+    """How many matches, triangulated under ``pose`` (its length included), lie beyond both views' outlines.
 
-    A point that both cameras see lies inside both rooms: no farther from each camera, along the plan
-    direction of its bearing, than that view's boundary (:func:`~gprcli.registration.network.sample_depth`),
-    give or take ``tolerance`` of it plus ``tolerance`` camera heights. ``bearings_a``/``bearings_b``: (M, 3) the
-    matches (inliers of the pose) in each view's frame. Returns 0 for a pose without a translation.
+    A point lies beyond a view's outline when it is farther from the camera, along the plan direction of its
+    bearing, than that view's boundary (:func:`~gprcli.registration.network.sample_depth`) by more than
+    ``tolerance`` of it plus ``tolerance`` camera heights. A point that both cameras see lies inside at
+    least one of the two rooms: an outline closes its room across the doors and openings, and the camera of
+    one room sees the other through them. So two views of one room see no point beyond both outlines, and
+    nor do two of neighbouring rooms. ``bearings_a``/``bearings_b``: (M, 3) the matches (inliers of the
+    pose) in each view's frame. Returns 0 for a pose without a translation.
     """
     length = float(np.linalg.norm(pose.t))
     if length <= 0 or len(bearings_a) == 0:
         return 0
     lam_a, lam_b, _ = triangulate(np.radians(pose.rotation_deg), math.atan2(*pose.t), bearings_a, bearings_b)
-    beyond = np.zeros(len(bearings_a), bool)
+    beyond = np.ones(len(bearings_a), bool)
     for lam, f, layout in ((lam_a, bearings_a, layout_a), (lam_b, bearings_b, layout_b)):
         distance = length * lam * np.hypot(f[:, 0], f[:, 2])
         depth = sample_depth(layout.depth, layout.u, lon_to_u(np.arctan2(f[:, 0], f[:, 2])))
-        beyond |= distance > depth * (1.0 + tolerance) + tolerance
+        beyond &= distance > depth * (1.0 + tolerance) + tolerance
     return int(beyond.sum())
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import cv2
@@ -198,7 +199,7 @@ def test_layout_weight_grows_with_how_well_the_layouts_fit():
     assert layout_weight([evidence(0.5), evidence(0.99)], config) == pytest.approx(52.0)
 
 
-def test_matches_of_points_beyond_a_wall_are_counted_outside_the_outlines(square_pair):
+def test_matches_of_points_behind_both_views_walls_are_counted_outside_the_outlines(square_pair):
     layout_a, layout_b, _, _, _ = square_pair
     rng = np.random.default_rng(3)
     inside = np.stack([rng.uniform(-HALF + 0.1, HALF - 0.1, 40) + CENTRE[0], rng.uniform(-1.0, CEILING, 40),
@@ -216,6 +217,10 @@ def test_matches_of_points_beyond_a_wall_are_counted_outside_the_outlines(square
     double = Pose(GT.rotation_deg, tuple(2.0 * GT.t))
     assert outside_outlines(double, *_points_seen(GT, on_walls), layout_a, layout_b) == 40
     assert outside_outlines(Pose(GT.rotation_deg, (0.0, 0.0)), *_points_seen(GT, beyond), layout_a, layout_b) == 0
+    # Beyond one outline only (B's room drawn at half its size, as across a doorway): still seen by A.
+    small_b = dataclasses.replace(layout_b, depth=0.5 * layout_b.depth)
+    assert outside_outlines(GT, *_points_seen(GT, on_walls), layout_a, small_b) == 0
+    assert outside_outlines(GT, *_points_seen(GT, beyond), layout_a, small_b) == 40
 
 
 def test_the_matches_points_on_walls_and_floor_give_the_length(square_pair):

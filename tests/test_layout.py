@@ -95,4 +95,3 @@ def test_layout_points_lie_on_boundaries():
     uu, d = eq.points_to_depth(layout.points)
     np.testing.assert_allclose(uu, u, atol=1e-12)
     np.testing.assert_allclose(d, layout.depth, atol=1e-12)
-

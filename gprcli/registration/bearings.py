@@ -140,12 +140,4 @@ def inlier_mask_at(
     return inlier[0]
 
 
-def inliers_at(
-    rotation_deg: float, phi_deg: float, bearings_a: np.ndarray, bearings_b: np.ndarray, width: int,
-    config: BearingConfig = BearingConfig(),
-) -> int:
-    """How many matches fit one full direction hypothesis (:func:`inlier_mask_at`)."""
-    return int(inlier_mask_at(rotation_deg, phi_deg, bearings_a, bearings_b, width, config).sum())
-
-
-__all__ = ["BearingConfig", "BearingFit", "directions_given_rotations", "inlier_mask_at", "inliers_at"]
+__all__ = ["BearingConfig", "BearingFit", "directions_given_rotations", "inlier_mask_at"]

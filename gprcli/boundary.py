@@ -31,7 +31,9 @@ less 1. The height is first read from the image (:func:`room_height`): the one w
 above the refined floor in the most columns. Then per column a log depth is chosen for both edges together,
 the floor's edge leading and the two edges' agreement (a geometric mean) deciding between the floor's
 candidates: a rug, a change of flooring or a skirting board has a floor edge and no ceiling edge above it, a
-window's or a door's top a ceiling-like edge and no floor edge at the height ratio, a wall both. The window
+window's or a door's top a ceiling-like edge and no floor edge at the height ratio, a wall both. Each edge
+counts at most as a strong edge (``edge_cap``), so that the few of far more contrast than the walls' (a sun
+patch's, a dark rug's) do not outweigh that agreement. The window
 starts at +-``depth_search`` in log depth and widens (``widen``, at most ``depth_widenings`` times) while
 the path presses against its edge in more than ``depth_saturated`` of the columns; the prior's scale stops
 growing after the first widening, so a depth far from the network's needs strong evidence. On the real
@@ -93,6 +95,12 @@ class BoundaryConfig:
             validation views 0.05, 0.02 and 0 gave per-view IoU 0.885, 0.881 and 0.878 (50 pairs), on the
             real views of the sample 0.594, 0.670, 0.670 (one widening); a second widening brought the
             garage (pano_33) from 0.41 to 0.83; a third changed nothing.
+        edge_cap: in the joint search, a normalised edge strength counts at most this much (0: no cap). An
+            edge's strength is its contrast over the 95th percentile's, and a few edges of far more
+            contrast than the walls' (a sun patch's on the floor, a dark rug's, a flooring change) would
+            otherwise outweigh a wall's floor and ceiling edges together; capped at 1 a strong edge is a
+            strong edge, and the ceiling's agreement decides. On the 100 synthetic validation pairs' 200
+            views, per-view IoU 0.881 without a cap; 0.888, 0.886, 0.887, 0.883 at 0.85, 1, 1.2, 1.5.
 
         The prior, smoothness, jump and median are the floor search's, per ``depth_step`` in place of a pixel.
     """
@@ -111,6 +119,7 @@ class BoundaryConfig:
     height_search: float = 0.4
     depth_saturated: float = 0.02
     depth_widenings: int = 2
+    edge_cap: float = 1.0
 
 
 def edge_gradients(image: np.ndarray, config: BoundaryConfig = BoundaryConfig()) -> tuple[np.ndarray, np.ndarray]:
@@ -259,7 +268,7 @@ def refine_depth(ceiling_v: np.ndarray, floor_v: np.ndarray, gradients: tuple[np
     2. The depth is searched once more, on both edges at once (``joint``): per column, log depths within
        ``depth_search`` of the network's depth, in steps of ``depth_step``; a depth scores the floor's edge
        strength at its floor row plus the geometric mean of the floor's and the ceiling's edge strengths at
-       its two rows (each normalised by its 95th percentile over the band); a cyclic dynamic programme with
+       its two rows (each normalised by its 95th percentile over the band and capped at ``edge_cap``); a cyclic dynamic programme with
        the same prior, smoothness and running median as :func:`refine_boundary` (the smoothness per
        ``depth_step``) picks one depth per column. The floor leads; the geometric mean rewards a depth only
        where both edges agree, which a rug, a change of flooring or a skirting board (floor only) and a
@@ -295,8 +304,8 @@ def _depth_path(depth: np.ndarray, height: float, ceiling_v: np.ndarray, floor_v
     ceiling_rows = v_to_row(depth_to_boundary_v(candidates, height - 1.0, floor=False), h)
     on_floor = _strength_at_rows(floor_rows, v_to_row(floor_v, h), gradients)
     on_ceiling = _strength_at_rows(ceiling_rows, v_to_row(ceiling_v, h), gradients)
-    on_floor = on_floor / (np.percentile(on_floor, 95) + 1e-6)
-    on_ceiling = on_ceiling / (np.percentile(on_ceiling, 95) + 1e-6)
+    on_floor = _capped(on_floor / (np.percentile(on_floor, 95) + 1e-6), config.edge_cap)
+    on_ceiling = _capped(on_ceiling / (np.percentile(on_ceiling, 95) + 1e-6), config.edge_cap)
     evidence = 0.5 * (on_floor + np.sqrt(on_floor * on_ceiling))
     steps = np.arange(len(offsets))
     prior_radius = min(search, config.depth_search * max(config.widen, 1.0))
@@ -305,6 +314,11 @@ def _depth_path(depth: np.ndarray, height: float, ceiling_v: np.ndarray, floor_v
     k = _cyclic_viterbi(unary, pairwise, wrap=32)
     log_offset = _cyclic_median(offsets[k].astype(np.float64), config.median * len(k) / 256)
     return log_offset, float(np.mean(np.abs(log_offset) >= (radius - 2) * config.depth_step))
+
+
+def _capped(strength: np.ndarray, cap: float) -> np.ndarray:
+    """Normalised edge strengths no higher than ``cap`` (0: as they are)."""
+    return np.minimum(strength, cap) if cap > 0 else strength
 
 
 def refine_boundaries(

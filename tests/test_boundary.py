@@ -165,6 +165,28 @@ def test_a_rugs_edge_holds_the_floor_alone_but_not_the_floor_and_ceiling_togethe
     assert np.median(np.abs(joint[on_wall] / depth_true[on_wall] - 1.0)) < 0.02
 
 
+def test_an_edge_far_stronger_than_the_walls_counts_as_one_strong_edge():
+    """Walls barely lighter than the floor (0.1 of contrast, a bright ceiling above them) and a white rug
+    0.3 short of the wall at a = 2.5, whose edge is seven times as strong as the wall's: uncapped, the
+    rug's floor edge outweighs the wall's floor and ceiling edges together; capped at a strong edge's
+    strength (``edge_cap``, the default), the joint search goes to the wall."""
+    image = box_panorama(0.0, rug=(1.6, 2.2, -1.2, 1.2), greys=[0.36, 0.35, 0.34, 0.37, 0.25, 0.95])
+    truth = box_floor(0.0)
+    lon = eq.u_to_lon(eq.column_centres(N))
+    depth_true = eq.boundary_v_to_depth(truth, 1.0)
+    x, z = depth_true * np.sin(lon), depth_true * np.cos(lon)
+    on_wall = (np.abs(z - 1.8) < 1e-6) & (x * 1.5 / 1.8 > -0.7) & (x * 1.5 / 1.8 < 1.5)  # as in the test above
+    start = eq.depth_to_boundary_v(np.where(on_wall, depth_true * 1.5 / 1.8, depth_true), 1.0)
+    prediction = network_prediction(start, 2.6)
+    gradients = edge_gradients(image)
+    uncapped, _ = refine_depth(prediction.ceiling_v[0], start, gradients, BoundaryConfig(edge_cap=0.0))
+    capped, _ = refine_depth(prediction.ceiling_v[0], start, gradients)
+    assert np.median(np.abs(uncapped[on_wall] / depth_true[on_wall] - 1.0)) > 0.1
+    assert np.median(np.abs(capped[on_wall] / depth_true[on_wall] - 1.0)) < 0.02
+    elsewhere = ~on_wall
+    assert np.median(np.abs(capped[elsewhere] / depth_true[elsewhere] - 1.0)) < 0.02
+
+
 def test_refine_boundary_rejects_a_grey_image_without_channels():
     with pytest.raises(InputError, match="RGB"):
         edge_gradients(np.zeros((256, 512), np.float32))

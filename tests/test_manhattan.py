@@ -12,11 +12,12 @@ from gprcli.registration import RansacConfig, register_prediction
 from tests.registration.test_network import GT, pose_error, two_views
 
 
-def box_panorama(yaw_deg: float, camera=(0.7, -0.4), half=(2.5, 1.8), width=1024, rug=None) -> np.ndarray:
+def box_panorama(yaw_deg: float, camera=(0.7, -0.4), half=(2.5, 1.8), width=1024, rug=None, greys=None) -> np.ndarray:
     """An upright panorama (RGB float) of a box room whose walls run along longitude ``yaw_deg`` and
     ``yaw_deg + 90``; each wall, the floor and the ceiling a different grey. Rendered at twice the size
     and area-averaged, so the edges are antialiased. ``rug``: (a0, a1, b0, b1), a rectangle of the floor
-    in room coordinates (along the two wall axes, the room's centre at 0), white."""
+    in room coordinates (along the two wall axes, the room's centre at 0), white. ``greys``: the six
+    surfaces' greys (the walls at +a, -a, +b, -b, the floor, the ceiling) in place of the defaults."""
     big = 2 * width
     cols, rows = np.meshgrid(np.arange(big), np.arange(big // 2))
     ray = eq.uv_to_ray(eq.column_to_u(cols, big), eq.row_to_v(rows, big // 2))
@@ -32,7 +33,7 @@ def box_panorama(yaw_deg: float, camera=(0.7, -0.4), half=(2.5, 1.8), width=1024
         hits.append(np.where(ray[..., 1] < 0, -1.0 / ray[..., 1], np.inf))  # floor, camera height 1
         hits.append(np.where(ray[..., 1] > 0, 1.6 / ray[..., 1], np.inf))  # ceiling
     surface = np.argmin(np.stack(hits), axis=0)
-    grey = np.array([0.80, 0.55, 0.70, 0.45, 0.25, 0.95], np.float32)[surface]
+    grey = np.array(greys or [0.80, 0.55, 0.70, 0.45, 0.25, 0.95], np.float32)[surface]
     if rug is not None:
         with np.errstate(divide="ignore", invalid="ignore"):
             floor_point = ray * (-1.0 / ray[..., 1])[..., None]

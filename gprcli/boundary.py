@@ -33,12 +33,12 @@ the floor's edge leading and the two edges' agreement (a geometric mean) decidin
 candidates: a rug, a change of flooring or a skirting board has a floor edge and no ceiling edge above it, a
 window's or a door's top a ceiling-like edge and no floor edge at the height ratio, a wall both. Each edge
 counts at most as a strong edge (``edge_cap``), so that the few of far more contrast than the walls' (a sun
-patch's, a dark rug's) do not outweigh that agreement. The window
-starts at +-``depth_search`` in log depth and widens (``widen``, at most ``depth_widenings`` times) while
-the path presses against its edge in more than ``depth_saturated`` of the columns; the prior's scale stops
-growing after the first widening, so a depth far from the network's needs strong evidence. On the real
-ZInD views the network is often far off (a garage's far walls came out at half their distance); on its
-synthetic rooms it is not, and a wide window from the start lost IoU there.
+patch's, a dark rug's) do not outweigh that agreement. The window starts at +-``depth_search`` in log
+depth and widens (``widen``, at most ``depth_widenings`` times) while the path presses against its edge in
+more than ``depth_saturated`` of the columns; the prior's scale stops growing after the first widening, so
+a depth far from the network's needs strong evidence. On the real ZInD views the network is often far off
+(a garage's far walls came out at half their distance); on its synthetic rooms it is not, and a wide window
+from the start lost IoU there.
 
 Measured (``python bench/boundary.py``, ``python bench/walls.py``; figures in ``docs/model_card.md``): the
 joint search beat the floor's edge alone on the synthetic validation views and more so on the real ones.
@@ -268,9 +268,9 @@ def refine_depth(ceiling_v: np.ndarray, floor_v: np.ndarray, gradients: tuple[np
     2. The depth is searched once more, on both edges at once (``joint``): per column, log depths within
        ``depth_search`` of the network's depth, in steps of ``depth_step``; a depth scores the floor's edge
        strength at its floor row plus the geometric mean of the floor's and the ceiling's edge strengths at
-       its two rows (each normalised by its 95th percentile over the band and capped at ``edge_cap``); a cyclic dynamic programme with
-       the same prior, smoothness and running median as :func:`refine_boundary` (the smoothness per
-       ``depth_step``) picks one depth per column. The floor leads; the geometric mean rewards a depth only
+       its two rows (each normalised by its 95th percentile over the band and capped at ``edge_cap``); a
+       cyclic dynamic programme with the same prior, smoothness and running median as
+       :func:`refine_boundary` (the smoothness per ``depth_step``) picks one depth per column. The floor leads; the geometric mean rewards a depth only
        where both edges agree, which a rug, a change of flooring or a skirting board (floor only) and a
        window's or a door's top (one edge, at the wrong height ratio) do not. The window widens while the
        path presses against its edge (``depth_saturated``, ``depth_widenings``, ``widen``).

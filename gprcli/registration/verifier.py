@@ -198,7 +198,9 @@ def network_vote(rotation_deg: float, network: tuple[float, float] | None, confi
     The network was trained on synthetic rooms. Where it is in its domain its RANSAC confidence is high
     and its rotation right (synthetic validation pairs: median 0.62 where right), while on the real ZInD
     views both are poor (median 0.16 where wrong, 0.24 where right, in 10 and 8 of 18 pairs); the ramp
-    lets it speak only in the first case. ``network``: (rotation in degrees, confidence), or None.
+    lets it speak only in the first case. Those were session 8's weights: session 12's reach 0.12 to 0.74
+    on the 18 real same-room pairs, right to 3 deg above 0.4, so the vote now speaks on some real pairs
+    (docs/model_card.md, "Session 12"). ``network``: (rotation in degrees, confidence), or None.
     """
     if network is None:
         return 0.0

@@ -270,10 +270,11 @@ def refine_depth(ceiling_v: np.ndarray, floor_v: np.ndarray, gradients: tuple[np
        strength at its floor row plus the geometric mean of the floor's and the ceiling's edge strengths at
        its two rows (each normalised by its 95th percentile over the band and capped at ``edge_cap``); a
        cyclic dynamic programme with the same prior, smoothness and running median as
-       :func:`refine_boundary` (the smoothness per ``depth_step``) picks one depth per column. The floor leads; the geometric mean rewards a depth only
-       where both edges agree, which a rug, a change of flooring or a skirting board (floor only) and a
-       window's or a door's top (one edge, at the wrong height ratio) do not. The window widens while the
-       path presses against its edge (``depth_saturated``, ``depth_widenings``, ``widen``).
+       :func:`refine_boundary` (the smoothness per ``depth_step``) picks one depth per column. The floor
+       leads; the geometric mean rewards a depth only where both edges agree, which a rug, a change of
+       flooring or a skirting board (floor only) and a window's or a door's top (one edge, at the wrong
+       height ratio) do not. The window widens while the path presses against its edge
+       (``depth_saturated``, ``depth_widenings``, ``widen``).
 
     Without ``joint`` the depth is the refined floor's and the height the network's (session 6).
     """

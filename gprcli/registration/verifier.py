@@ -117,7 +117,8 @@ class VerifierConfig:
 
 @dataclass(frozen=True)
 class Evidence:
-    """One hypothesis, its pose and what each cue says of it."""
+    """One hypothesis, its pose and what each cue says of it; ``inlier_mask`` (M,) marks the SIFT matches
+    that fit the pose (``bearing_inliers`` of them; None where not kept)."""
 
     hypothesis: Hypothesis
     pose: Pose
@@ -126,6 +127,7 @@ class Evidence:
     agreement: float
     translation_source: str
     outside_inliers: int = 0
+    inlier_mask: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     def to_dict(self, score: float) -> dict:
         return {"rotation_deg": self.pose.rotation_deg, "source": self.hypothesis.source,
@@ -330,7 +332,7 @@ def gather_evidence(
                 mask = np.zeros(0, bool)
             outside = (outside_outlines(pose, matches.bearings_a[mask], matches.bearings_b[mask], layout_a, layout_b,
                                         config.outside_tolerance) if mask.any() else 0)
-            out.append(Evidence(hypothesis, pose, int(mask.sum()), n_net, agreement, source, outside))
+            out.append(Evidence(hypothesis, pose, int(mask.sum()), n_net, agreement, source, outside, mask))
     return out
 
 
@@ -385,10 +387,9 @@ def verify(
     best, margin = choose(evidence, scores, config)
     winner = evidence[best]
     pose, matched = winner.pose, None
-    if winner.translation_source.startswith("bearings") and matches is not None and len(matches):
+    mask = winner.inlier_mask
+    if winner.translation_source.startswith("bearings") and mask is not None and mask.any():
         # The layouts gave this pose's length; the matches' points say where the walls are too.
-        mask = inlier_mask_at(pose.rotation_deg, math.degrees(math.atan2(*pose.t)), matches.bearings_a,
-                              matches.bearings_b, matches.width, config.bearing)
         matched = length_from_matches(pose, matches.bearings_a[mask], matches.bearings_b[mask], layout_a, layout_b)
         pose = choose_length(pose, matched, reliability)
     tentative = 0 if matches is None else len(matches)

@@ -1,14 +1,14 @@
 """Benchmark: the floor-boundary refinement on image edges, per view, against ground truth.
 
 ``python bench/boundary.py --data ROOT [--limit 100] [--weights W] [--config JSON]`` (``--config``:
-:class:`~gprcli.boundary.BoundaryConfig` fields, e.g. ``'{"search": 24}'``) predicts each pair once and scores
+:class:`~gprcli.layout.boundary.BoundaryConfig` fields, e.g. ``'{"search": 24}'``) predicts each pair once and scores
 every view's boundaries and single-view layout (the default polygon, :class:`~gprcli.layout.LayoutConfig`;
 2D IoU against the view's ``layout_visible``) three ways:
 
 1. ``network``: the network's boundaries (``--no-refine``);
-2. ``floor refined``: :func:`gprcli.boundary.refine_boundaries` with ``joint`` off, the depth from the
-   floor's edge alone and the network's height (session 6);
-3. ``floor and ceiling (default)``: :func:`gprcli.boundary.refine_boundaries`, the height where the
+2. ``floor refined``: :func:`gprcli.layout.boundary.refine_boundaries` with ``joint`` off, the depth from the
+   floor's edge alone and the network's height;
+3. ``floor and ceiling (default)``: :func:`gprcli.layout.boundary.refine_boundaries`, the height where the
    ceiling's edge lies above the refined floor, the depth searched on both edges.
 
 ``--per-view`` also prints each view's IoU.
@@ -38,12 +38,13 @@ def main() -> None:
     parser.add_argument("--per-view", action="store_true", help="print each view's 2D IoU")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    from gprcli.boundary import BoundaryConfig, refine_boundaries
     from gprcli.data.targets import pair_targets
     from gprcli.data.zind import find_pairs, load_root
+    from gprcli.estimate import Estimator
     from gprcli.layout import LayoutConfig, layout_from_boundaries
+    from gprcli.layout.boundary import BoundaryConfig, refine_boundaries
     from gprcli.metrics import iou2d
-    from gprcli.pipeline import Estimator, read_inputs
+    from gprcli.pipeline import read_inputs
 
     config = BoundaryConfig(**json.loads(args.config))
     pairs = find_pairs(load_root(Path(args.data)))[: args.limit]

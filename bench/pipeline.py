@@ -43,22 +43,17 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    from gprcli.boundary import refine_boundaries
+    from gprcli.estimate import Estimator, PairEstimate, layouts_from_prediction, refine_with_images
     from gprcli.export import write_all
     from gprcli.fusion import fuse
     from gprcli.geometry.pose import Pose
-    from gprcli.pipeline import (
-        Estimator,
-        PairEstimate,
-        layouts_from_prediction,
-        read_inputs,
-        refine_with_images,
-        verifier_proposals,
-    )
+    from gprcli.layout.boundary import refine_boundaries
+    from gprcli.pipeline import read_inputs
     from gprcli.registration import register_prediction
     from gprcli.registration.appearance import describe, describer, similarity
+    from gprcli.registration.hypotheses import verifier_proposals
+    from gprcli.registration.sift import match_panoramas, register_sift
     from gprcli.registration.verifier import verify
-    from gprcli.sift import match_panoramas, register_sift
 
     a, b = (Path(p) for p in args.images[:2])
     start = time.perf_counter()

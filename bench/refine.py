@@ -7,8 +7,8 @@ views' wall directions and SIFT matches once, then scores the same predictions t
 2. ``+ rotation snap``: the rotation snapped to the wall directions, the translation refit;
 3. ``+ SIFT direction``: the translation's direction from SIFT with the rotation held;
 4. ``+ floor on edges``: as 3 on the prediction whose floor boundaries were moved onto the image's
-   edges (:mod:`gprcli.boundary`), registration included, the network's own floors where only those
-   register (:func:`~gprcli.pipeline.estimate_refined`): the default;
+   edges (:mod:`gprcli.layout.boundary`), registration included, the network's own floors where only those
+   register (:func:`~gprcli.estimate.estimate_refined`): the default;
 5. ``+ manhattan layout``: as 4, with ``--layout manhattan`` along the measured wall directions.
 """
 
@@ -30,20 +30,21 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    from gprcli.boundary import refine_boundaries
     from gprcli.data.zind import find_pairs, load_root
-    from gprcli.evaluate import score_pair
-    from gprcli.layout import LayoutConfig
-    from gprcli.manhattan import manhattan_frame, snap_registration
-    from gprcli.metrics import aggregate
-    from gprcli.pipeline import (
+    from gprcli.estimate import (
         Estimator,
         PairEstimate,
         estimate_from_prediction,
         estimate_refined,
-        read_inputs,
         refine_with_images,
     )
+    from gprcli.evaluate import score_pair
+    from gprcli.layout import LayoutConfig
+    from gprcli.layout.boundary import refine_boundaries
+    from gprcli.layout.manhattan import manhattan_frame
+    from gprcli.metrics import aggregate
+    from gprcli.pipeline import read_inputs
+    from gprcli.registration.snap import snap_registration
 
     pairs = find_pairs(load_root(Path(args.data)))[: args.limit]
     estimator = Estimator("gprnet", args.weights)

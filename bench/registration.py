@@ -13,9 +13,9 @@ import logging
 import math
 
 from gprcli.data.zind import find_pairs, load_root
+from gprcli.estimate import Estimator
 from gprcli.evaluate import evaluate
 from gprcli.metrics import aggregate
-from gprcli.pipeline import Estimator
 
 
 def main() -> None:

@@ -44,10 +44,11 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     from gprcli.data.zind import find_pairs, gt_pose, load_root
+    from gprcli.estimate import Estimator
     from gprcli.metrics import rotation_error_deg, translation_error_deg
-    from gprcli.pipeline import Estimator, read_inputs
+    from gprcli.pipeline import read_inputs
+    from gprcli.registration.sift import extract_features
     from gprcli.registration.verifier import VerifierConfig
-    from gprcli.sift import extract_features
 
     default = VerifierConfig()
     # The threshold off, and the appearance consulted for every pair (not only where it can change the

@@ -14,8 +14,9 @@ import numpy as np
 import torch
 
 from gprcli.model.gprnet import GPRNet, ModelConfig
-from gprcli.model.losses import targets_from_predictions
-from gprcli.train import LossConfig, LossModule, TrainConfig, make_optimizer
+from gprcli.model.losses import LossConfig, targets_from_predictions
+from gprcli.train import TrainConfig
+from gprcli.train.optimizer import LossModule, make_optimizer
 from gprcli.types import Prediction
 
 CONFIGS = {

@@ -29,10 +29,12 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     from gprcli.data.zind import find_pairs, load_root
+    from gprcli.estimate import Estimator, estimate_refined
     from gprcli.metrics import PairResult, aggregate, rotation_error_deg, translation_error_deg
-    from gprcli.pipeline import Estimator, estimate_refined, read_inputs, verifier_proposals
+    from gprcli.pipeline import read_inputs
+    from gprcli.registration.hypotheses import verifier_proposals
+    from gprcli.registration.sift import match_panoramas, register_sift
     from gprcli.registration.verifier import VerifierConfig, verify
-    from gprcli.sift import match_panoramas, register_sift
 
     estimator = Estimator("auto", args.weights)
     grid = list(itertools.product((float(x) for x in args.consistent.split(",")),

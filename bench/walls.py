@@ -38,11 +38,12 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     from gprcli.data.zind import load_root
+    from gprcli.estimate import Estimator
     from gprcli.fusion import fuse
     from gprcli.geometry.pose import Pose
     from gprcli.layout import LayoutConfig, layout_from_boundaries
     from gprcli.metrics import iou2d
-    from gprcli.pipeline import Estimator, read_inputs
+    from gprcli.pipeline import read_inputs
 
     default = LayoutConfig()
     configs = {mode: dataclasses.replace(default, polygon=mode) for mode in MODES}

@@ -332,7 +332,7 @@ EXIT_FAILED = 3
 
 def _estimator(method: str, weights: Path | None, layout: str, refine: bool = True,
                min_confidence: float | None = None):
-    from gprcli.pipeline import Estimator
+    from gprcli.estimate import Estimator
     from gprcli.registration.verifier import VerifierConfig
 
     verifier = VerifierConfig() if min_confidence is None else VerifierConfig(min_confidence=min_confidence)

@@ -22,6 +22,7 @@ from gprcli.atomic import write_text
 from gprcli.data.targets import layout_depth_map, pair_targets
 from gprcli.data.zind import Pair
 from gprcli.errors import GprError, InputError
+from gprcli.estimate import Estimator, PairEstimate, estimate_from_prediction
 from gprcli.fusion import fuse
 from gprcli.geometry.polygon import from_shapely, largest_polygon, to_shapely
 from gprcli.geometry.pose import Pose
@@ -35,7 +36,7 @@ from gprcli.metrics import (
     translation_error,
     translation_error_deg,
 )
-from gprcli.pipeline import Estimator, PairEstimate, estimate_from_prediction, read_inputs
+from gprcli.pipeline import read_inputs
 from gprcli.registration import RansacConfig
 
 log = logging.getLogger(__name__)
@@ -105,7 +106,7 @@ def evaluate(
         columns: columns of the oracle's GT targets (the network has its own).
         progress: optional callable(advance) called once per pair.
         estimator: reuse an already loaded estimator (e.g. a model being trained).
-        refine: the estimator's image refinement (:class:`~gprcli.pipeline.Estimator`); ignored
+        refine: the estimator's image refinement (:class:`~gprcli.estimate.Estimator`); ignored
             with ``estimator``.
     Returns:
         One :class:`PairResult` per pair; a pair whose estimate raised a domain error counts as failed

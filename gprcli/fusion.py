@@ -4,7 +4,7 @@ Each view's polygon is moved into view 0's frame and the union taken (:func:`cle
 part, no holes, slivers or spikes). Two views' wall polygons never agree exactly (the poses and the walls
 carry errors), so their union has two nearly collinear edges along a wall and small jogs and notches
 where the views' corners differ. When the views' polygons are walls, :func:`straighten_polygon` turns the
-union back into one polygon of walls by the rules of the per-view wall fit (:mod:`gprcli.geometry.walls`):
+union back into one polygon of walls by the rules of the per-view wall fit (:mod:`gprcli.layout.walls`):
 
 1. **Merging.** Neighbouring edges become one wall when they are nearly collinear: they go the same way,
    the line through both moves neither by more than ``tolerance`` of the room's size at its ends (the wall
@@ -13,7 +13,7 @@ union back into one polygon of walls by the rules of the per-view wall fit (:mod
 2. **Small features.** Walls are removed, the least significant first, while removing one (or a run of up
    to three: a jog is a step and a short wall, a notch three sides) changes the polygon by less than a
    square of side ``min_feature`` of the room's size, or only by slivers narrower than ``min_width``
-   (:func:`gprcli.geometry.walls.small_feature_change`), and leaves it different from the union only by
+   (:func:`gprcli.layout.walls.small_feature_change`), and leaves it different from the union only by
    such squares and slivers (so that removals one after another do not eat a large part of it); the
    walls either side then meet at a corner.
 3. **Corners.** Every corner is the intersection of its two walls, where that lies within ``reach`` of
@@ -35,8 +35,8 @@ from shapely.ops import unary_union
 from gprcli.errors import GeometryError
 from gprcli.geometry.polygon import from_shapely, iou, largest_polygon, to_shapely
 from gprcli.geometry.pose import Pose
-from gprcli.geometry.walls import WallConfig, is_sliver, small_feature_change
 from gprcli.layout import Layout
+from gprcli.layout.walls import WallConfig, is_sliver, small_feature_change
 
 log = logging.getLogger(__name__)
 
@@ -331,7 +331,7 @@ def _remove_smallest(walls: list[_Wall], original: Polygon, allowance: float, re
                      width: float) -> list[_Wall] | None:
     """The walls less the run of one to three walls whose removal takes corners off the outline and
     changes it least, by less than a ``feature`` square or only by slivers narrower than ``width``
-    (:func:`~gprcli.geometry.walls.small_feature_change`), with every piece by which the result differs
+    (:func:`~gprcli.layout.walls.small_feature_change`), with every piece by which the result differs
     from the ``original`` outline such a square or sliver too; the walls either side then meet (one wall
     if they are collinear within ``allowance``). None if no run qualifies."""
     poly = _outline(walls, reach)

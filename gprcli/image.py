@@ -96,3 +96,8 @@ def resize_panorama(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
         return image
     interp = cv2.INTER_AREA if w > size[0] else cv2.INTER_LINEAR
     return cv2.resize(np.ascontiguousarray(image), tuple(size), interpolation=interp)
+
+
+def same_image(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two decoded panoramas are the same image (same shape, same pixels)."""
+    return a.shape == b.shape and np.array_equal(a, b)

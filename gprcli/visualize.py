@@ -588,7 +588,7 @@ def reconstruction_figure(images: Sequence[np.ndarray], reconstruction, names: S
 
     Args:
         images: V panoramas, uint8 or float in [0, 1].
-        reconstruction: a :class:`gprcli.pipeline.Reconstruction` of those views.
+        reconstruction: a :class:`gprcli.multiview.Reconstruction` of those views.
         names: a label per view.
     Raises:
         InputError: the numbers of images, names and the reconstruction's views differ.

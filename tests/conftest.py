@@ -1,4 +1,4 @@
-"""Session fixtures: a tiny synthetic tour, a tiny random checkpoint, the ZInD sample."""
+"""Fixtures shared by the whole test run: a tiny synthetic tour, a tiny random checkpoint, the ZInD sample."""
 
 from __future__ import annotations
 

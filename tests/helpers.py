@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from gprcli.geometry import equirect as eq
 from gprcli.geometry.polygon import horizon_depth
@@ -37,3 +38,9 @@ def visible_polygon(polygon: np.ndarray, rays: int = 8192) -> np.ndarray:
     """The part of a room seen from the origin, densely ray cast."""
     u = eq.column_centres(rays)
     return eq.depth_to_points(horizon_depth(polygon, u), u)
+
+
+def needs_ifcopenshell():
+    """IfcOpenShell, or the test skips: it comes with the optional extra, which the README's install leaves out
+    and CI adds (``python -m pytest -m ifc``)."""
+    return pytest.importorskip("ifcopenshell", reason='needs the ifc extra: pip install -e ".[ifc]"')

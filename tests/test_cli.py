@@ -10,7 +10,8 @@ from gprcli import __version__
 from gprcli.cli import app
 from gprcli.data.targets import pair_targets
 from gprcli.data.zind import find_pairs, load_root, load_tour
-from gprcli.pipeline import Estimator
+from gprcli.estimate import Estimator
+from tests.helpers import needs_ifcopenshell
 
 runner = CliRunner()
 
@@ -37,9 +38,12 @@ def oracle_predict(monkeypatch, pair):
     return target
 
 
-def test_version():
+def test_version_is_the_installed_packages():
+    from importlib.metadata import version
+
     result = invoke("--version")
-    assert result.exit_code == 0 and __version__ in result.output
+    assert result.exit_code == 0 and result.output.strip() == f"gpr {__version__}"
+    assert __version__ == version("gprcli")
 
 
 def test_register_writes_pose_json(pair, tiny_weights, oracle_predict, tmp_path):
@@ -403,8 +407,9 @@ def _wall_counts(stem: Path) -> tuple[int, int, int]:
     return len(labels), len(dims), len(json.loads(stem.with_suffix(".json").read_text())["polygon"])
 
 
+@pytest.mark.ifc
 def test_reconstruct_dimensions_every_wall_and_writes_ifc(pair, tiny_weights, oracle_predict, tmp_path):
-    ifcopenshell = pytest.importorskip("ifcopenshell")
+    ifcopenshell = needs_ifcopenshell()
     mesh, model = tmp_path / "out" / "room.obj", tmp_path / "out" / "room.ifc"
     result = invoke("reconstruct", pair.a.image_path, pair.b.image_path, "-o", mesh, "--weights", tiny_weights,
                     "--ifc", model, "--wall-thickness", 0.2)
@@ -416,8 +421,9 @@ def test_reconstruct_dimensions_every_wall_and_writes_ifc(pair, tiny_weights, or
     assert len(ifc.by_type("IfcWall")) == corners and len(ifc.by_type("IfcSpace")) == 1
 
 
+@pytest.mark.ifc
 def test_layout_writes_an_ifc_model_as_output_and_a_preview(pair, tiny_weights, oracle_predict, tmp_path):
-    ifcopenshell = pytest.importorskip("ifcopenshell")
+    ifcopenshell = needs_ifcopenshell()
     model, preview = tmp_path / "room.ifc", tmp_path / "preview.png"
     result = invoke("layout", pair.a.image_path, "-o", model, "--weights", tiny_weights, "--preview", preview)
     assert result.exit_code == 0, result.output
@@ -446,8 +452,9 @@ def test_ifc_without_ifcopenshell_is_one_line_before_any_work(args, pair, tiny_w
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.ifc
 def test_an_ifc_path_that_is_a_directory_exits_2_before_any_work(pair, tiny_weights, no_long_work, tmp_path):
-    pytest.importorskip("ifcopenshell")
+    needs_ifcopenshell()
     (tmp_path / "room.ifc").mkdir()
     result = invoke("layout", pair.a.image_path, "-o", tmp_path / "room.obj", "--ifc", tmp_path / "room.ifc",
                     "--weights", tiny_weights)

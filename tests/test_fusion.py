@@ -9,8 +9,8 @@ from gprcli.errors import GeometryError
 from gprcli.fusion import clean_polygon, fuse, straighten_polygon
 from gprcli.geometry.polygon import iou, to_shapely
 from gprcli.geometry.pose import Pose
-from gprcli.geometry.walls import WallConfig, is_sliver
 from gprcli.layout import LayoutConfig, layout_from_boundaries
+from gprcli.layout.walls import WallConfig, is_sliver
 from gprcli.registration import register_prediction
 from tests.helpers import boundaries, room
 from tests.registration.test_network import GT, two_views

@@ -6,7 +6,8 @@ from gprcli.data.augment import Augmentation
 from gprcli.data.zind import find_pairs, load_tour
 from gprcli.image import read_panorama
 from gprcli.model.gprnet import GPRNet, ModelConfig
-from gprcli.train import FeatureBank, PairDataset, TrainConfig, feature_batch
+from gprcli.train import TrainConfig
+from gprcli.train.data import FeatureBank, PairDataset, feature_batch
 from tests.conftest import TINY_MODEL
 
 SIZE = (TINY_MODEL["image_width"], TINY_MODEL["image_height"])

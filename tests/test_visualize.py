@@ -10,12 +10,13 @@ import numpy as np
 import pytest
 
 from gprcli.errors import InputError
+from gprcli.estimate import PairEstimate
 from gprcli.fusion import fuse
 from gprcli.geometry import equirect as eq
 from gprcli.geometry.polygon import horizon_depth
 from gprcli.geometry.pose import Pose
 from gprcli.layout import layout_from_boundaries
-from gprcli.pipeline import PairEstimate, Reconstruction
+from gprcli.multiview import Reconstruction
 from gprcli.registration import Registration
 from gprcli.types import Prediction
 from gprcli.visualize import (

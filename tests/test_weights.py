@@ -1,7 +1,7 @@
 import numpy as np
 
+from gprcli.estimate import DEFAULT_WEIGHTS, Estimator
 from gprcli.model.checkpoint import load_checkpoint
-from gprcli.pipeline import DEFAULT_WEIGHTS, Estimator
 from gprcli.registration import Registration
 
 EXAMPLES = DEFAULT_WEIGHTS.parents[2] / "examples"
@@ -45,16 +45,17 @@ def test_shipped_weights_register_the_examples_within_two_degrees():
 def test_reconstruct_extracts_each_views_sift_features_once_and_registers_as_pair_by_pair(monkeypatch):
     import math
 
-    import gprcli.sift
+    import gprcli.registration.sift
     from gprcli.geometry.equirect import roll_image
-    from gprcli.pipeline import read_inputs, reconstruct
+    from gprcli.multiview import reconstruct
+    from gprcli.pipeline import read_inputs
 
     estimator = Estimator()  # auto: the network's refined pose and SIFT's
     images, full = read_inputs([EXAMPLES / "pair1" / "a.jpg", EXAMPLES / "pair1" / "b.jpg"], estimator)
     images.append(roll_image(images[0], math.radians(45.0)))  # a third view: A's camera turned 45 deg
     full.append(roll_image(full[0], math.radians(45.0)))
-    extract, calls = gprcli.sift.extract_features, []
-    monkeypatch.setattr(gprcli.sift, "extract_features", lambda *a, **k: calls.append(1) or extract(*a, **k))
+    extract, calls = gprcli.registration.sift.extract_features, []
+    monkeypatch.setattr(gprcli.registration.sift, "extract_features", lambda *a, **k: calls.append(1) or extract(*a, **k))
     result = reconstruct(images, estimator, full_images=full)
     assert len(calls) == 3
     for (i, j), estimate in result.estimates.items():

@@ -127,8 +127,8 @@ def write_all(
 
     mesh_path = Path(mesh_path)
     thickness = DEFAULT_WALL_THICKNESS_M if wall_thickness is None else wall_thickness
+    check_thickness(thickness)  # the command's own values first, then what the install lacks
     check_formats(mesh_path, ifc)
-    check_thickness(thickness)
     plan_walls(plan)  # checks the plan's outline
     is_ifc = output_format(mesh_path) == "ifc"
     written = [write_ifc(plan, mesh_path, thickness) if is_ifc else write_mesh(plan, mesh_path)]

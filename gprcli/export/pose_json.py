@@ -43,7 +43,7 @@ def pose_document(registration: Registration, a: str, b: str, camera_height_m: f
         doc["margin"] = reg.extra["margin"]
         doc["appearance_similarity"] = reg.extra.get("appearance_similarity")  # None: not consulted
         doc["hypotheses"] = len(reg.extra["hypotheses"])
-    if "manhattan" in reg.extra:  # the network's pose refined with the images (pipeline.refine_with_images)
+    if "manhattan" in reg.extra:  # the network's pose refined with the images (estimate.refine_with_images)
         doc["rotation_snapped"] = bool(reg.extra["manhattan"]["snapped"])
         doc["direction_from_sift"] = reg.extra.get("sift_direction", {}).get("change_deg") is not None
     if not reg.ok:

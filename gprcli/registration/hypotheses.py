@@ -1,6 +1,6 @@
 """Rotation hypotheses of a pair: the wall directions' four multiples of 90 degrees, and what else proposes one.
 
-In a Manhattan room the two views' wall directions (:func:`gprcli.manhattan.manhattan_frame`) fix the
+In a Manhattan room the two views' wall directions (:func:`gprcli.layout.manhattan.manhattan_frame`) fix the
 relative rotation up to a multiple of 90 degrees, to under a degree on the real ZInD pairs; which multiple
 is the hard part, and it is left to the image evidence (:mod:`gprcli.registration.verifier`). Rotations
 proposed by other methods (the network's RANSAC, SIFT's free upright RANSAC) join the list: near a
@@ -15,9 +15,10 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from gprcli.geometry.pose import wrap_degrees
+from gprcli.registration.result import Registration
 
 if TYPE_CHECKING:
-    from gprcli.manhattan import ManhattanFrame
+    from gprcli.layout.manhattan import ManhattanFrame
 
 
 @dataclass(frozen=True)
@@ -32,7 +33,7 @@ class Hypothesis:
 @dataclass(frozen=True)
 class HypothesisConfig:
     """Attributes:
-        min_strength: both views' wall-direction strength (:class:`~gprcli.manhattan.ManhattanFrame`) must
+        min_strength: both views' wall-direction strength (:class:`~gprcli.layout.manhattan.ManhattanFrame`) must
             reach this for the four multiples; Manhattan rooms measured 1.6 to 6, a blank image 1.
         merge_deg: a proposed rotation this close to a kept one is the same hypothesis.
         sweep_deg: step of the sweep used without wall directions.
@@ -74,3 +75,16 @@ def rotation_hypotheses(
 
 
 __all__ = ["Hypothesis", "HypothesisConfig", "rotation_hypotheses"]
+
+
+def verifier_proposals(
+    network: Registration, sift: Registration, method: str = "auto"
+) -> tuple[dict[str, float], tuple[float, float] | None]:
+    """The rotations other methods propose to the verifier, and the network's vote (rotation, confidence):
+    SIFT's free upright RANSAC, and for ``auto`` the network's RANSAC pose (before its refinement)."""
+    proposals = {"sift": sift.a_from_b.rotation_deg} if sift.ok else {}
+    if method != "auto" or not network.ok:
+        return proposals, None
+    pose = network.extra.get("ransac_pose", network.a_from_b)
+    proposals["gprnet"] = pose.rotation_deg
+    return proposals, (pose.rotation_deg, network.confidence)

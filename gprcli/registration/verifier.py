@@ -47,12 +47,12 @@ from gprcli.registration.network import match_points, sample_depth, translation_
 from gprcli.registration.outline import best_length_along, layout_agreement, refine_pose
 from gprcli.registration.result import Registration
 from gprcli.registration.rigid import RansacConfig
-from gprcli.sift import robust_scale, scale_bounds
+from gprcli.registration.sift import robust_scale, scale_bounds
 from gprcli.types import Prediction
 
 if TYPE_CHECKING:
-    from gprcli.manhattan import ManhattanFrame
-    from gprcli.sift import Matches
+    from gprcli.layout.manhattan import ManhattanFrame
+    from gprcli.registration.sift import Matches
 
 
 @dataclass(frozen=True)
@@ -164,8 +164,8 @@ def length_from_matches(pose: Pose, bearings_a: np.ndarray, bearings_b: np.ndarr
 
     Each match, triangulated along the pose's direction, bounds the length: its point lies inside both
     views' outlines and above the floor, and the points on a wall or on the floor reach the bound
-    (:func:`~gprcli.sift.scale_bounds`); the length is the densest cluster of the bounds
-    (:func:`~gprcli.sift.robust_scale`), or None where fewer than five agree. ``bearings_a``/``bearings_b``:
+    (:func:`~gprcli.registration.sift.scale_bounds`); the length is the densest cluster of the bounds
+    (:func:`~gprcli.registration.sift.robust_scale`), or None where fewer than five agree. ``bearings_a``/``bearings_b``:
     (M, 3) the pose's inliers in each view's frame.
     """
     if len(bearings_a) == 0 or np.linalg.norm(pose.t) <= 0:
@@ -198,11 +198,10 @@ def network_vote(rotation_deg: float, network: tuple[float, float] | None, confi
     for rotations within 45 deg of its own (the wall multiple it points to), else 0.
 
     The network was trained on synthetic rooms. Where it is in its domain its RANSAC confidence is high
-    and its rotation right (synthetic validation pairs: median 0.62 where right), while on the real ZInD
-    views both are poor (median 0.16 where wrong, 0.24 where right, in 10 and 8 of 18 pairs); the ramp
-    lets it speak only in the first case. Those were session 8's weights: session 12's reach 0.12 to 0.74
-    on the 18 real same-room pairs, right to 3 deg above 0.4, so the vote now speaks on some real pairs
-    (docs/model_card.md, "Session 12"). ``network``: (rotation in degrees, confidence), or None.
+    and its rotation right, elsewhere both are poor; the ramp lets it speak only in the first case. It was
+    set on weights that gave a median confidence of 0.62 where right on synthetic validation pairs, and
+    0.16 where wrong, 0.24 where right on the 18 real same-room pairs.
+    ``network``: (rotation in degrees, confidence), or None.
     """
     if network is None:
         return 0.0

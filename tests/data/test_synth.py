@@ -11,7 +11,7 @@ import pytest
 from shapely.geometry import LineString, Point, Polygon
 
 from gprcli.data.synth import synthesize, tour_id
-from gprcli.data.synth_rooms import random_room, visibility_polygon
+from gprcli.data.synth.rooms import random_room, visibility_polygon
 from gprcli.errors import InputError
 from gprcli.geometry.equirect import column_centres, depth_to_boundary_v, lat_to_v, v_to_row
 from gprcli.geometry.polygon import horizon_depth
@@ -227,8 +227,8 @@ def test_homes_load_as_zind(home_tours: list[Path]) -> None:
 
 
 def test_home_rooms_never_overlap_and_doorways_lie_on_both_walls() -> None:
-    from gprcli.data.synth_homes import random_home
-    from gprcli.data.synth_rooms import feature_segments
+    from gprcli.data.synth.homes import random_home
+    from gprcli.data.synth.rooms import feature_segments
 
     for i in range(30):
         home = random_home(np.random.default_rng([5, i]))
@@ -252,7 +252,7 @@ def test_home_rooms_never_overlap_and_doorways_lie_on_both_walls() -> None:
 
 
 def test_home_sizes_and_kinds() -> None:
-    from gprcli.data.synth_homes import random_home
+    from gprcli.data.synth.homes import random_home
 
     kinds: dict[str, int] = {}
     longest, closet_cams, shaped_halls = [], 0, 0
@@ -277,8 +277,8 @@ def test_reach_in_closet_cameras_stand_in_its_doorway() -> None:
     """A reach-in closet's cameras stand 1 to 12 cm inside its door line, as in ZInD's closets, so the
     annotation closes across the doorway within that distance; a closet's views come two where they fit,
     so that closets make training pairs (a room with one view makes none)."""
-    from gprcli.data.synth_homes import random_home
-    from gprcli.data.synth_rooms import feature_segments
+    from gprcli.data.synth.homes import random_home
+    from gprcli.data.synth.rooms import feature_segments
 
     in_doorway = paired = with_cams = 0
     for i in range(60):
@@ -303,7 +303,7 @@ def test_reach_in_closet_cameras_stand_in_its_doorway() -> None:
 
 
 def _flat_look(look, rng, wall: float, floor: float) -> None:
-    from gprcli.data.synth_textures import mip_pyramid
+    from gprcli.data.synth.textures import mip_pyramid
 
     look.wall = mip_pyramid(np.full((256, 256, 3), wall, np.float32))
     look.floor = mip_pyramid(np.full((256, 256, 3), floor, np.float32))
@@ -316,9 +316,9 @@ def _flat_look(look, rng, wall: float, floor: float) -> None:
 def test_open_door_shows_the_room_behind_at_its_true_distance() -> None:
     """A ray through an open door: the image's floor/wall edge is at the far room's wall, the layout's
     at the door (ZInD closes the room across it)."""
-    from gprcli.data.synth import home_looks, render_home
-    from gprcli.data.synth_homes import Home, Link
-    from gprcli.data.synth_rooms import Room, WallFeature
+    from gprcli.data.synth.homes import Home, Link
+    from gprcli.data.synth.rooms import Room, WallFeature
+    from gprcli.data.synth.tours import home_looks, render_home
 
     # Room A: 4 x 3 with a door (x in [1.5, 2.5]) in its wall y = 0; room B behind it, the wall 0.1 thick,
     # B's far wall at y = -3.1. Camera at (2, 1.5) facing -y (yaw 180: the image centre column).
@@ -399,7 +399,8 @@ def test_rooms_world_is_pinned() -> None:
     import hashlib
 
     from gprcli.data.synth import render_tour
-    from gprcli.data.synth_render import make_look, render_panorama
+    from gprcli.data.synth.look import make_look
+    from gprcli.data.synth.render import render_panorama
 
     data, _ = render_tour(11, 0, SIZE)
     for cr in data["merger"]["floor_01"].values():
@@ -420,7 +421,7 @@ def test_rooms_world_is_pinned() -> None:
 
 def _one_room(poly, feature, camera, yaw_deg: float = 0.0):
     """A room of one partial room with one wall feature and one camera."""
-    from gprcli.data.synth_rooms import Room
+    from gprcli.data.synth.rooms import Room
 
     return Room(
         complete=poly,
@@ -437,7 +438,7 @@ def _one_room(poly, feature, camera, yaw_deg: float = 0.0):
 
 def _sun_room():
     """A 4 x 3 room, a window in its wall y = 0 (x in [1.5, 2.5], 0.5 to 1.3 high), a camera at (2, 2.2)."""
-    from gprcli.data.synth_rooms import WallFeature
+    from gprcli.data.synth.rooms import WallFeature
 
     poly = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0], [0.0, 3.0]])
     return _one_room(poly, WallFeature("window", 0, 1.5, 2.5, 0.5, 1.3), (2.0, 2.2))
@@ -462,8 +463,9 @@ def _floor_points(room, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, 
 def test_sun_patch_lights_the_floor_inside_the_projected_window_only() -> None:
     """Sun at 45 degrees straight through the window: the floor is brighter exactly where the window
     projects (x in [1.5, 2.5], y in [0.5, 1.3]: its sill and head heights), and unchanged elsewhere."""
-    from gprcli.data.synth_light import SunPatch, add_home_light, sun_floor_map
-    from gprcli.data.synth_render import make_look, render_panorama
+    from gprcli.data.synth.light import SunPatch, sun_floor_map
+    from gprcli.data.synth.look import add_home_light, make_look
+    from gprcli.data.synth.render import render_panorama
 
     room = _sun_room()
     rng = np.random.default_rng(0)
@@ -493,8 +495,8 @@ def test_sun_patch_lights_the_floor_inside_the_projected_window_only() -> None:
 
 def test_sun_patch_is_clipped_by_the_room() -> None:
     """In an L-shaped room the beam that would reach the other arm crosses a wall: no light there."""
-    from gprcli.data.synth_light import SunPatch, sun_floor_map
-    from gprcli.data.synth_rooms import WallFeature
+    from gprcli.data.synth.light import SunPatch, sun_floor_map
+    from gprcli.data.synth.rooms import WallFeature
 
     poly = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 2.0], [2.0, 2.0], [2.0, 4.0], [0.0, 4.0]])
     window = WallFeature("window", 1, 0.5, 1.5, 0.5, 1.5)  # the wall x = 4, y in [0.5, 1.5]
@@ -516,9 +518,9 @@ def test_sun_patch_is_clipped_by_the_room() -> None:
 
 def test_casing_frames_the_door() -> None:
     """A trim a few centimetres wide is painted beside and above a door and nowhere else."""
-    from gprcli.data.synth_light import add_home_light
-    from gprcli.data.synth_render import make_look, render_panorama
-    from gprcli.data.synth_rooms import WallFeature
+    from gprcli.data.synth.look import add_home_light, make_look
+    from gprcli.data.synth.render import render_panorama
+    from gprcli.data.synth.rooms import WallFeature
 
     poly = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0], [0.0, 3.0]])
     # facing -y: the door is at the image centre
@@ -553,8 +555,8 @@ def test_home_furniture_is_not_in_the_layout() -> None:
     annotation (layouts, doors, windows, openings) exactly as without them."""
     import dataclasses
 
-    from gprcli.data.synth_homes import random_home
-    from gprcli.data.synth_rooms import pano_annotations
+    from gprcli.data.synth.homes import random_home
+    from gprcli.data.synth.rooms import pano_annotations
 
     counters = shelves = sofas = beams = 0
     for i in range(30):
@@ -584,7 +586,7 @@ def test_home_furniture_is_not_in_the_layout() -> None:
 
 def _first_view(home, looks, size) -> tuple[dict, np.ndarray]:
     """The first panorama of ``home`` rendered with ``looks``: its annotation (no checksum) and grey image."""
-    from gprcli.data.synth import render_home
+    from gprcli.data.synth.tours import render_home
 
     merger, images = render_home(home, looks, size, np.random.default_rng(1))
     pano = merger["complete_room_01"]["partial_room_01"]["pano_1"]
@@ -598,9 +600,9 @@ def test_a_beam_hides_only_the_ceiling_side_and_leaves_the_annotation() -> None:
     the beam's underside is where it hangs, and the annotation is the same."""
     import dataclasses
 
-    from gprcli.data.synth import home_looks
-    from gprcli.data.synth_homes import Home
-    from gprcli.data.synth_rooms import Box, Room
+    from gprcli.data.synth.homes import Home
+    from gprcli.data.synth.rooms import Box, Room
+    from gprcli.data.synth.tours import home_looks
 
     square = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0]])
     # A beam along x at y = 3 (0.3 wide), from 1.6 down to 1.4 camera heights; the camera at (2, 1.5)
@@ -636,8 +638,8 @@ def test_home_tour_layouts_do_not_see_the_furniture() -> None:
     """Rendered tours: removing every box changes the pictures but not one coordinate of zind_data.json."""
     import dataclasses
 
-    from gprcli.data.synth import home_looks, render_home
-    from gprcli.data.synth_homes import random_home
+    from gprcli.data.synth.homes import random_home
+    from gprcli.data.synth.tours import home_looks, render_home
 
     for i in range(3):
         mergers = []
@@ -659,9 +661,9 @@ def test_home_tour_layouts_do_not_see_the_furniture() -> None:
 def test_home_windows_are_blown_out_and_glow() -> None:
     """Windows are drawn far above the tone curve's shoulder most of the time (else a faint view near
     it), come out white, and light the wall just beside them (the glow)."""
-    from gprcli.data.synth_light import add_home_light
-    from gprcli.data.synth_render import make_look, render_panorama
-    from gprcli.data.synth_textures import blown_window_decal
+    from gprcli.data.synth.look import add_home_light, make_look
+    from gprcli.data.synth.render import render_panorama
+    from gprcli.data.synth.textures import blown_window_decal
 
     levels = [float(np.median(blown_window_decal(np.random.default_rng(i), 1.2, 1.2))) for i in range(40)]
     assert 0.5 < np.mean(np.asarray(levels) > 2.0) < 0.9 and min(levels) > 0.9
@@ -696,10 +698,10 @@ def test_second_floor_covers_only_its_side_of_the_cut_and_leaves_the_annotation(
     is the same."""
     import dataclasses
 
-    from gprcli.data.synth_homes import Home
-    from gprcli.data.synth_render import SecondFloor, make_look
-    from gprcli.data.synth_rooms import Room
-    from gprcli.data.synth_textures import mip_pyramid
+    from gprcli.data.synth.homes import Home
+    from gprcli.data.synth.look import SecondFloor, make_look
+    from gprcli.data.synth.rooms import Room
+    from gprcli.data.synth.textures import mip_pyramid
     from gprcli.geometry.equirect import column_to_u, u_to_lon
 
     rect = np.array([[0.0, 0.0], [6.0, 0.0], [6.0, 4.0], [0.0, 4.0]])
@@ -737,9 +739,9 @@ def test_open_plan_header_hangs_along_the_cut() -> None:
     """The header between two partial rooms lies along their line, under the ceiling, inside the room."""
     from shapely.geometry import box as shapely_box
 
-    from gprcli.data import synth_homes
-    from gprcli.data.synth_homes import _cut_header, _Space
-    from gprcli.data.synth_rooms import _split, _vertices
+    from gprcli.data.synth import homes as synth_homes
+    from gprcli.data.synth.homes import _cut_header, _Space
+    from gprcli.data.synth.rooms import _split, _vertices
 
     footprint = shapely_box(0.0, 0.0, 8.0, 5.0)
     assert _split(np.random.default_rng(0), footprint, chance=0.0) == ([footprint], None)

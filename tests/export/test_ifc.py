@@ -1,6 +1,7 @@
 """IFC export (gprcli/export/ifc.py), read back with IfcOpenShell as a BIM user's tools would.
 
-Skipped where the optional extra is not installed, except the test that its absence is one clear error.
+The tests that read a model back skip where the ``ifc`` extra is not installed (the README's install);
+CI installs it and runs them again (``python -m pytest -m ifc``). The others need no IfcOpenShell.
 """
 
 from __future__ import annotations
@@ -24,11 +25,14 @@ from tests.export.test_walls import (
     expected_walls,
     room_plan,
 )
+from tests.helpers import needs_ifcopenshell
+
+pytestmark = pytest.mark.ifc
 
 
 @pytest.fixture(scope="module")
 def ifc():
-    return pytest.importorskip("ifcopenshell")
+    return needs_ifcopenshell()
 
 
 def _open(ifcopenshell, path):

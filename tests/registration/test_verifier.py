@@ -12,11 +12,12 @@ import pytest
 from gprcli.geometry import equirect as eq
 from gprcli.geometry.pose import Pose, wrap_degrees
 from gprcli.geometry.upright import rotate_y
-from gprcli.manhattan import ManhattanFrame, manhattan_frame
+from gprcli.layout.manhattan import ManhattanFrame, manhattan_frame
 from gprcli.registration.bearings import directions_given_rotations
 from gprcli.registration.hypotheses import Hypothesis, HypothesisConfig, rotation_hypotheses
 from gprcli.registration.network import match_points, translation_given_rotation
 from gprcli.registration.outline import best_length_along, layout_agreement
+from gprcli.registration.sift import match_panoramas
 from gprcli.registration.verifier import (
     Evidence,
     VerifierConfig,
@@ -29,9 +30,8 @@ from gprcli.registration.verifier import (
     score,
     verify,
 )
-from gprcli.sift import match_panoramas
 from tests.registration.test_network import two_views
-from tests.test_sift import TEXELS_PER_UNIT, _texture
+from tests.registration.test_sift import TEXELS_PER_UNIT, _texture
 
 GT = Pose(-118.0, (1.0, 0.6))  # a_from_b of the square room's pair
 CENTRE, HALF = np.array([-0.6, 0.4]), 2.5  # the square room in A's frame (X, Z), camera heights

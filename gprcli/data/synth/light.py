@@ -1,11 +1,11 @@
-"""The homes world's light and trim, on top of a room's :class:`~gprcli.data.synth_render.RoomLook`.
+"""The homes world's light and trim, on top of a room's :class:`~gprcli.data.synth.look.RoomLook`.
 
 Real photos of empty homes are lit by their windows: bright near them, falling off across the room,
 window walls backlit, corners dark, sun patches on the floor, windows blown out with a glow around them,
 and the exposure differs a lot from one panorama to the next. The homes world therefore gives each room
 a :class:`HomeLight` (:func:`add_home_light`): light from the windows, sun patches on the floor and walls,
 blown-out windows with a glow, casings around doors, and a wider per-panorama spread of level and
-contrast. The renderer (:mod:`gprcli.data.synth_render`) calls :func:`window_light`,
+contrast. The renderer (:mod:`gprcli.data.synth.render`) calls :func:`window_light`,
 :func:`sun_on_walls`, :func:`casings` and :func:`home_exposure` and samples the floor's sun map
 (:func:`sun_floor_map`) only for rooms that have one; rooms without one (the rooms world,
 ``RoomLook.light`` None) render as before, with the same random stream.
@@ -13,19 +13,13 @@ contrast. The renderer (:mod:`gprcli.data.synth_render`) calls :func:`window_lig
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
-from gprcli.data import synth_textures as tex
-from gprcli.data.synth_rooms import Room
+from gprcli.data.synth.rooms import Room
 from gprcli.geometry.polygon import polygon_edges
-
-if TYPE_CHECKING:
-    from gprcli.data.synth_render import RoomLook
 
 
 @dataclass
@@ -42,7 +36,7 @@ class SunPatch:
 
 @dataclass
 class HomeLight:
-    """Light and trim of a room in the homes world, on top of its :class:`~gprcli.data.synth_render.RoomLook`.
+    """Light and trim of a room in the homes world, on top of its :class:`~gprcli.data.synth.look.RoomLook`.
 
     Real photos of empty homes are lit by their windows: bright near them, falling off across the room,
     window walls backlit, corners dark, sun patches on the floor, windows blown out with a glow around
@@ -74,89 +68,13 @@ class HomeLight:
     contrast: tuple[float, float]
 
 
-def _wall_frames(polygon: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def wall_frames(polygon: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per edge of a counter-clockwise polygon: start (K, 2), unit direction (K, 2), inward normal (K, 2),
     length (K,)."""
     starts, vectors = polygon_edges(polygon)
     lengths = np.linalg.norm(vectors, axis=1)
     e = vectors / lengths[:, None]
     return starts, e, np.stack([-e[:, 1], e[:, 0]], -1), lengths
-
-
-def add_home_light(room: Room, look: RoomLook, rng: np.random.Generator) -> None:
-    """Give ``look`` the homes world's light and trim (``look.light``), in place.
-
-    Lower ambient light and light let in by the windows (see :class:`HomeLight`); walls differing more in
-    brightness; windows blown out (:func:`~gprcli.data.synth_textures.blown_window_decal`) with a glow;
-    in 40% of the rooms with windows a sun patch (elevation 20 to 60 degrees, gain 1.6 to 3.0) through one
-    window and, sometimes, the others the sun also enters by; casings 5 to 8 cm wide around most doors
-    and some openings, in the skirting's colour or another trim colour, lighter or darker than the wall.
-    """
-    unit = 1.0 / room.camera_m
-    starts, e, normals, _ = _wall_frames(room.complete)
-    box_ambient = look.ambient
-    look.ambient *= float(rng.uniform(0.45, 0.8))
-    look.edge_shade = (look.edge_shade * rng.uniform(0.8, 1.15, len(look.edge_shade))).astype(np.float32)
-    windows, power, win_idx = [], [], []
-    for j, f in enumerate(room.features):
-        if f.kind != "window":
-            continue
-        wm, hm = (f.w1 - f.w0) * room.camera_m, (f.z1 - f.z0) * room.camera_m
-        look.decals[j] = tex.blown_window_decal(rng, wm, hm)
-        centre = starts[f.edge] + e[f.edge] * (f.w0 + f.w1) / 2
-        n = normals[f.edge]
-        windows.append([centre[0], centre[1], (f.z0 + f.z1) / 2, n[0], n[1], (f.w1 - f.w0) * (f.z1 - f.z0)])
-        power.append(rng.uniform(0.8, 2.0))
-        win_idx.append(j)
-    sun: list[SunPatch] = []
-    if win_idx and rng.random() < 0.4:
-        first = win_idx[int(rng.integers(len(win_idx)))]
-        n = normals[room.features[first].edge]
-        az = math.radians(rng.uniform(-60.0, 60.0))
-        travel = np.array(
-            [n[0] * math.cos(az) - n[1] * math.sin(az), n[0] * math.sin(az) + n[1] * math.cos(az)]
-        )
-        tan_el = math.tan(math.radians(rng.uniform(20.0, 60.0)))
-        gain = float(rng.uniform(1.6, 3.0))
-        for j in win_idx:
-            through = float(travel @ normals[room.features[j].edge]) > 0.2  # the sun enters by this window
-            if j == first or (through and rng.random() < 0.6):
-                sun.append(
-                    SunPatch(j, travel, tan_el, float(np.clip(gain * rng.uniform(0.9, 1.1), 1.6, 3.0)))
-                )
-    sun_res = 128.0
-    sun_map, sun_origin = sun_floor_map(room, sun, sun_res)
-    if rng.random() < 0.6:
-        casing_colour = look.skirting
-    elif rng.random() < 0.5:
-        casing_colour = np.full(3, rng.uniform(0.9, 0.98), np.float32)
-    else:
-        casing_colour = tex.WOODS[rng.integers(len(tex.WOODS))] * rng.uniform(0.7, 1.1)
-    wall_mean = look.wall[-1].mean(axis=(0, 1))
-    if abs(float(np.mean(casing_colour) - np.mean(wall_mean))) < 0.06:  # keep it visible on the wall
-        casing_colour = wall_mean * (0.8 if np.mean(wall_mean) > 0.6 else 1.2)
-    casing = [
-        (f.kind == "door" and rng.random() < 0.9) or (f.kind == "opening" and rng.random() < 0.35)
-        for f in room.features
-    ]
-    look.light = HomeLight(
-        windows=np.asarray(windows, np.float64).reshape(-1, 6),
-        window_power=np.asarray(power, np.float64),
-        corner_dark=float(rng.uniform(0.1, 0.3)),
-        corner_width=float(rng.uniform(0.2, 0.6) * unit),
-        sun=sun,
-        sun_map=sun_map,
-        sun_origin=sun_origin,
-        sun_res=sun_res,
-        casing=casing,
-        casing_colour=np.clip(np.asarray(casing_colour, np.float32), 0.0, 1.0),
-        casing_width=float(rng.uniform(0.05, 0.08) * unit),
-        bloom=float(rng.uniform(0.1, 0.3)),
-        bloom_sigma=float(rng.uniform(10.0, 24.0)),
-        brightness=(0.22, 0.55),
-        contrast=(0.75, 1.4),
-        box_ambient=float(box_ambient),
-    )
 
 
 def _crossings(a: np.ndarray, b: np.ndarray, polygon: np.ndarray) -> np.ndarray:
@@ -181,7 +99,7 @@ def sun_floor_map(room: Room, sun: list[SunPatch], res: float) -> tuple[np.ndarr
     """
     if not sun:
         return None, np.zeros(2)
-    starts, e, normals, _ = _wall_frames(room.complete)
+    starts, e, normals, _ = wall_frames(room.complete)
     corners = []
     for sp in sun:
         f = room.features[sp.feature]
@@ -247,7 +165,7 @@ def sun_on_walls(
     wall point is lit when the line from it towards the sun meets the window's rectangle without
     crossing another wall (as on the floor); soft edges of about 1 cm.
     """
-    starts, e, normals, _ = _wall_frames(room.complete)
+    starts, e, normals, _ = wall_frames(room.complete)
     eps = np.float32(0.012)
     for sp in light.sun:
         f = room.features[sp.feature]

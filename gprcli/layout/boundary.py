@@ -43,7 +43,7 @@ from the start lost IoU there.
 Measured (``python bench/boundary.py``, ``python bench/walls.py``; figures in ``docs/model_card.md``): the
 joint search beat the floor's edge alone on the synthetic validation views and more so on the real ones.
 Refining the ceiling's edge on its own, as the floor's, and averaging the two depths was worse than the
-floor alone (session 4): a lone ceiling edge is often faint (white on white) and has no partner to confirm it.
+floor alone: a lone ceiling edge is often faint (white on white) and has no partner to confirm it.
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ import numpy as np
 
 from gprcli.errors import InputError
 from gprcli.geometry.equirect import boundary_v_to_depth, depth_to_boundary_v, row_to_v, v_to_row
-from gprcli.layout import horizon_depth_from_boundaries
+from gprcli.layout.depth import horizon_depth_from_boundaries
 from gprcli.types import Prediction
 
 REFERENCE_HEIGHT = 512  # image rows for which the pixel settings below are stated; other sizes scale
@@ -85,7 +85,7 @@ class BoundaryConfig:
         saturated: the share of columns whose offset reaches within 2 pixels of ``search`` above which the
             search is repeated with a window ``widen`` times as wide (the module docstring); ``widen`` 1: never.
         joint: search the depth on the floor's and the ceiling's edges together (:func:`refine_depth`);
-            off: the refined floor's depth and the network's height, as in session 6.
+            off: the refined floor's depth and the network's height (``python bench/boundary.py`` compares them).
         depth_search: half-width of the joint search in log depth (0.3: 35% nearer or farther).
         depth_step: its step in log depth (1.5%, about a pixel at 1 camera height of distance).
         height_search: how far (log of the ceiling's distance above the camera) :func:`room_height` looks
@@ -276,7 +276,7 @@ def refine_depth(ceiling_v: np.ndarray, floor_v: np.ndarray, gradients: tuple[np
        height ratio) do not. The window widens while the path presses against its edge
        (``depth_saturated``, ``depth_widenings``, ``widen``).
 
-    Without ``joint`` the depth is the refined floor's and the height the network's (session 6).
+    Without ``joint`` the depth is the refined floor's and the height the network's.
     """
     depth_network, height_network = horizon_depth_from_boundaries(ceiling_v, floor_v)
     floor = refine_boundary(floor_v, gradients, config)
@@ -328,7 +328,7 @@ def refine_boundaries(
     """The prediction with both views' boundaries moved onto their images' edges (any size, 2:1).
 
     Each view's depth and height come from :func:`refine_depth`; its floor and ceiling boundaries are that
-    depth's at that height, so a layout (:func:`~gprcli.layout.horizon_depth_from_boundaries`) gets the
+    depth's at that height, so a layout (:func:`~gprcli.layout.depth.horizon_depth_from_boundaries`) gets the
     refined depth and height back exactly.
     """
     floors, ceilings = [], []

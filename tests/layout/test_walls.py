@@ -8,7 +8,7 @@ import pytest
 from gprcli.errors import GeometryError
 from gprcli.geometry import equirect as eq
 from gprcli.geometry.polygon import horizon_depth, iou
-from gprcli.geometry.walls import WallConfig, fit_walls, segment_ring
+from gprcli.layout.walls import WallConfig, fit_walls, segment_ring
 from tests.helpers import room, visible_polygon
 
 NOISE_DEG = 0.3  # boundary noise: about one pixel of a 512-row panorama

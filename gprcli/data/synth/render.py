@@ -1,4 +1,4 @@
-"""Vectorised equirectangular renderer for synthetic rooms (:mod:`gprcli.data.synth_rooms`).
+"""Vectorised equirectangular renderer for synthetic rooms (:mod:`gprcli.data.synth.rooms`).
 
 Per column a ray is cast in the floor plane against the complete room polygon (wall distance, wall index,
 position along the wall); per row the latitude decides floor / wall / ceiling. Texture coordinates are
@@ -6,8 +6,8 @@ world positions (floor, ceiling: floor-frame (x, y); walls: distance along the p
 so that all panoramas of a room see the same surfaces. Furniture boxes are ray-box tests per column.
 All pixel/ray conventions come from :mod:`gprcli.geometry.equirect`.
 
-The homes world adds, per room, a :class:`~gprcli.data.synth_light.HomeLight`
-(:func:`~gprcli.data.synth_light.add_home_light`, :mod:`gprcli.data.synth_light`): light from the
+The homes world adds, per room, a :class:`~gprcli.data.synth.light.HomeLight`
+(:func:`~gprcli.data.synth.look.add_home_light`, :mod:`gprcli.data.synth.light`): light from the
 windows, sun patches on the floor and walls, blown-out windows with a glow, casings around doors, and a
 wider per-panorama spread of level and contrast. Rooms without one (the rooms world) render as before,
 with the same random stream.
@@ -21,112 +21,11 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from gprcli.data import synth_textures as tex
-from gprcli.data.synth_light import HomeLight, casings, home_exposure, sun_on_walls, window_light
-from gprcli.data.synth_rooms import Room
+from gprcli.data.synth.light import casings, home_exposure, sun_on_walls, window_light
+from gprcli.data.synth.look import TEX, RoomLook, SecondFloor
+from gprcli.data.synth.rooms import Room
 from gprcli.geometry.equirect import column_to_u, row_to_v, u_to_lon, v_to_lat
 from gprcli.geometry.polygon import polygon_edges
-
-TEX = 256  # texture tile size in pixels
-
-
-@dataclass
-class RoomLook:
-    """Per-room appearance: textures (mip pyramids), tile sizes (camera heights), light, trim and decals."""
-
-    wall: list[np.ndarray]
-    wall_tile: float
-    floor: list[np.ndarray]
-    floor_tile: float
-    floor_angle: float  # radians: floor texture axes in the floor frame
-    ceiling: list[np.ndarray]
-    ceiling_tile: float
-    skirting: np.ndarray  # (3,)
-    skirting_height: float  # camera heights; 0 = none
-    edge_shade: np.ndarray  # (K,) per wall
-    lamp_power: np.ndarray  # (L,)
-    lamp_radius: np.ndarray  # (L,)
-    ambient: float
-    decals: list[np.ndarray | None]  # per room feature
-    emissive: list[bool]
-    box_textures: list[np.ndarray]
-    light: HomeLight | None = None  # the homes world's light and trim (synth_light); None: rooms
-    second_floor: SecondFloor | None = None  # another flooring beyond the line between two partial rooms
-
-
-@dataclass
-class SecondFloor:
-    """A second flooring (carpet in the living room, wood in its dining area): floor points to the left of
-    ``line`` (2, 2), from its first point to its second (floor frame), take this texture instead."""
-
-    line: np.ndarray
-    floor: list[np.ndarray]
-    tile: float
-    angle: float
-
-
-def second_floor(room: Room, rng: np.random.Generator) -> SecondFloor:
-    """A random second flooring for ``room``, beyond its cut (the line between its two partial rooms)."""
-    if room.cut is None:
-        raise ValueError("a second flooring needs a room of two partial rooms")
-    image, tile_m = tex.floor_texture(rng, TEX)
-    angle = math.radians(room.axis_deg + float(rng.choice([0.0, 90.0])))
-    return SecondFloor(np.asarray(room.cut, dtype=np.float64), tex.mip_pyramid(image), tile_m / room.camera_m, angle)
-
-
-def make_look(room: Room, rng: np.random.Generator, painted_open_doors: float = 0.35) -> RoomLook:
-    """Draw a random appearance for ``room`` (textures scaled to the room's camera height).
-
-    ``painted_open_doors``: share of door decals painted as open (a view into a room beyond).
-    """
-    unit = 1.0 / room.camera_m
-    floor_img, floor_tile_m = tex.floor_texture(rng, TEX)
-    decals: list[np.ndarray | None] = []
-    emissive: list[bool] = []
-    for f in room.features:
-        wm, hm = (f.w1 - f.w0) * room.camera_m, (f.z1 - f.z0) * room.camera_m
-        if f.kind == "door":
-            decal, _open = tex.door_decal(rng, wm, hm, painted_open_doors)
-        elif f.kind == "window":
-            decal = tex.window_decal(rng, wm, hm)
-        elif f.kind == "opening":
-            decal = tex.opening_decal(rng, wm, hm)
-        else:
-            decal = tex.picture_decal(rng, wm, hm)
-        decals.append(decal)
-        emissive.append(f.kind == "window")
-    skirting = (
-        np.full(3, rng.uniform(0.8, 0.97), np.float32)
-        if rng.random() < 0.6
-        else tex.WOODS[rng.integers(len(tex.WOODS))] * rng.uniform(0.7, 1.1)
-    )
-    k = len(room.complete)
-    return RoomLook(
-        wall=tex.mip_pyramid(tex.wall_texture(rng, TEX)),
-        wall_tile=rng.uniform(1.0, 2.5) * unit,
-        floor=tex.mip_pyramid(floor_img),
-        floor_tile=floor_tile_m * unit,
-        floor_angle=math.radians(room.axis_deg + float(rng.choice([0.0, 90.0]))),
-        ceiling=tex.mip_pyramid(ceiling := tex.ceiling_texture(rng, TEX)),
-        ceiling_tile=rng.uniform(1.0, 2.0) * unit,
-        skirting=np.asarray(skirting, np.float32),
-        skirting_height=(rng.uniform(0.06, 0.14) * unit) if rng.random() < 0.85 else 0.0,
-        edge_shade=rng.uniform(0.72, 1.08, k).astype(np.float32),
-        lamp_power=rng.uniform(0.15, 0.5, len(room.lamps)).astype(np.float32),
-        lamp_radius=rng.uniform(0.1, 0.25, len(room.lamps)) * unit,
-        ambient=float(rng.uniform(0.6, 0.9)),
-        decals=decals,
-        emissive=emissive,
-        box_textures=[_box_texture(rng, b, ceiling) for b in room.boxes],
-    )
-
-
-def _box_texture(rng: np.random.Generator, box, ceiling: np.ndarray) -> np.ndarray:
-    """A box's material (:func:`~gprcli.data.synth_textures.box_texture`); a beam or soffit is mostly
-    finished like the ceiling it hangs from, else wood."""
-    if box.kind == "beam" and rng.random() < 0.75:
-        return cv2.resize(ceiling[:64, :64], (64, 64)) * np.float32(rng.uniform(0.9, 1.02))
-    return tex.box_texture(rng)
 
 
 def cast_walls(

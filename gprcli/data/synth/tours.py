@@ -2,7 +2,7 @@
 
 Two worlds. "rooms" (the default, what the shipped weights were trained on): each tour holds one complete
 room (one or two partial rooms joined by an opening) with 2 to 5 panoramas, doors and openings painted
-on its walls. "homes" (:mod:`gprcli.data.synth_homes`): a main room and the closets, hallways and rooms
+on its walls. "homes" (:mod:`gprcli.data.synth.homes`): a main room and the closets, hallways and rooms
 behind its doors and openings, rendered see-through, several of them complete rooms with cameras.
 Both are annotated exactly like the Zillow Indoor Dataset: ``<tour_id>/zind_data.json`` and ``<tour_id>/panos/*.jpg``.
 Floor coordinates are in camera heights (``floor_plan_transformation.scale`` = 1), so
@@ -27,11 +27,11 @@ import cv2
 import numpy as np
 
 from gprcli.atomic import write_bytes, write_text
-from gprcli.data.synth_homes import Home, random_home
-from gprcli.data.synth_light import add_home_light
-from gprcli.data.synth_render import Portal, RoomLook, make_look, render_panorama, second_floor
-from gprcli.data.synth_rooms import pano_annotations, random_room
-from gprcli.data.synth_textures import leaf_texture
+from gprcli.data.synth.homes import Home, random_home
+from gprcli.data.synth.look import RoomLook, add_home_light, make_look, second_floor
+from gprcli.data.synth.render import Portal, render_panorama
+from gprcli.data.synth.rooms import pano_annotations, random_room
+from gprcli.data.synth.textures import leaf_texture
 from gprcli.errors import InputError
 
 logger = logging.getLogger(__name__)
@@ -61,7 +61,7 @@ def render_tour(
     """Generate one tour in memory: (zind_data dict, {relative image path: JPEG bytes}).
 
     ``world``: "rooms" (one room per tour, doors painted on the walls) or "homes" (a main room and the
-    spaces behind its doors and openings, seen through them; see :mod:`gprcli.data.synth_homes`).
+    spaces behind its doors and openings, seen through them; see :mod:`gprcli.data.synth.homes`).
     """
     if world == "homes":
         return render_home_tour(seed, index, size)
@@ -119,11 +119,11 @@ def render_home_tour(
 def home_looks(home: Home, rng: np.random.Generator) -> list[RoomLook]:
     """One look per space of ``home``; doorway features get no decal (they are seen through).
 
-    Each look gets the homes world's light and trim (:func:`~gprcli.data.synth_light.add_home_light`:
+    Each look gets the homes world's light and trim (:func:`~gprcli.data.synth.look.add_home_light`:
     window light, sun patches, blown-out windows, casings); the parts of one piece of furniture
     (``Box.kind`` "part": a sofa's back and arms) share the texture of the box before them. Half of the
     rooms of two partial rooms change flooring at the line between them
-    (:class:`~gprcli.data.synth_render.SecondFloor`), as ZInD's open plans often do (carpet in the living
+    (:class:`~gprcli.data.synth.look.SecondFloor`), as ZInD's open plans often do (carpet in the living
     room, wood in the dining area).
     """
     looks = [make_look(room, rng, painted_open_doors=0.0) for room in home.rooms]

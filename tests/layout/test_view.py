@@ -4,7 +4,8 @@ import pytest
 from gprcli.errors import GeometryError, InputError
 from gprcli.geometry import equirect as eq
 from gprcli.geometry.polygon import iou
-from gprcli.layout import LayoutConfig, dominant_direction, layout_from_boundaries
+from gprcli.layout import LayoutConfig, layout_from_boundaries
+from gprcli.layout.polygon import dominant_direction
 from tests.helpers import boundaries, room, visible_polygon
 
 

@@ -3,7 +3,11 @@ import math
 import numpy as np
 import pytest
 
-from gprcli.boundary import (
+from gprcli.data.targets import view_boundaries
+from gprcli.errors import InputError
+from gprcli.geometry import equirect as eq
+from gprcli.layout import layout_from_boundaries
+from gprcli.layout.boundary import (
     BoundaryConfig,
     edge_gradients,
     refine_boundaries,
@@ -11,12 +15,8 @@ from gprcli.boundary import (
     refine_depth,
     room_height,
 )
-from gprcli.data.targets import view_boundaries
-from gprcli.errors import InputError
-from gprcli.geometry import equirect as eq
-from gprcli.layout import layout_from_boundaries
 from gprcli.types import Prediction
-from tests.test_manhattan import box_panorama
+from tests.layout.test_manhattan import box_panorama
 
 CAMERA, HALF = (0.7, -0.4), (2.5, 1.8)  # box_panorama's defaults
 N = 256
@@ -194,7 +194,7 @@ def test_refine_boundary_rejects_a_grey_image_without_channels():
 
 @pytest.mark.parametrize(("refine", "width", "moved"), [(True, 1024, True), (False, 1024, False), (True, 256, False)])
 def test_the_estimator_refines_floors_only_when_refining_images_wide_enough(refine, width, moved):
-    from gprcli.pipeline import Estimator
+    from gprcli.estimate import Estimator
 
     image = box_panorama(23.0, width=width)
     start = network_like(box_floor(23.0), 512, shift_px=6.0)
@@ -210,8 +210,8 @@ def test_a_pair_the_refined_floors_cannot_register_falls_back_to_the_networks_fl
 
     from gprcli.data.targets import pair_targets
     from gprcli.data.zind import find_pairs, load_tour
+    from gprcli.estimate import Estimator
     from gprcli.image import read_panorama
-    from gprcli.pipeline import Estimator
 
     pair = find_pairs(load_tour(synth_tour))[0]
     raw = pair_targets(pair, N)
@@ -227,7 +227,7 @@ def test_a_pair_the_refined_floors_cannot_register_falls_back_to_the_networks_fl
 
 
 def test_the_running_median_removes_what_is_narrower_than_its_window_and_keeps_steps():
-    from gprcli.boundary import _cyclic_median
+    from gprcli.layout.boundary import _cyclic_median
 
     x = np.zeros(32)
     x[10:13] = 9.0  # a 3-column excursion

@@ -1,7 +1,7 @@
 """Procedural, tileable textures and wall decals for the synthetic panorama renderer.
 
 Every function takes a ``numpy.random.Generator`` and returns float32 RGB images in [0, 1] (linear-ish
-albedo, shading is applied by :mod:`gprcli.data.synth_render`). Textures tile seamlessly (they are sampled
+albedo, shading is applied by :mod:`gprcli.data.synth.render`). Textures tile seamlessly (they are sampled
 with ``cv2.BORDER_WRAP``); decals (doors, windows, pictures, openings) are drawn once per room and
 stretched over their wall rectangle.
 """

@@ -46,7 +46,8 @@ from gprcli.geometry.equirect import (
 )
 from gprcli.geometry.pose import Pose
 from gprcli.geometry.upright import epipolar_errors, ransac_upright, triangulate
-from gprcli.registration import Registration, confidence_score, sample_cyclic
+from gprcli.registration.network import sample_cyclic
+from gprcli.registration.result import Registration, confidence_score
 
 log = logging.getLogger(__name__)
 

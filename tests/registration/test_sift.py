@@ -13,7 +13,7 @@ from gprcli.geometry import equirect as eq
 from gprcli.geometry.polygon import horizon_depth
 from gprcli.geometry.pose import Pose
 from gprcli.geometry.upright import rotate_y
-from gprcli.sift import (
+from gprcli.registration.sift import (
     Matches,
     SiftConfig,
     crop_basis,

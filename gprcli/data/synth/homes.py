@@ -4,7 +4,7 @@ A :class:`Home` is a main room (a living room, open-plan space, garage, bedroom,
 hallway of I/L/T/U shape, up to about 10 m across) with adjoining spaces attached outside its walls
 behind its doors and openings: closets (reach-in and walk-in), hallways (along the wall or running away
 from it), and other rooms. Walls between two spaces have a thickness (8 to 16 cm), so rooms never
-touch, as in ZInD. Every space is a :class:`~gprcli.data.synth_rooms.Room` in the tour's floor frame, in
+touch, as in ZInD. Every space is a :class:`~gprcli.data.synth.rooms.Room` in the tour's floor frame, in
 camera-height units; spaces with cameras become complete rooms of the tour, the others are only seen
 through doorways. Each doorway is a :class:`Link`: the door or opening on each face of the wall.
 A closet with cameras has two where they fit (one view makes no training pair); in a reach-in closet
@@ -16,7 +16,7 @@ plans are: the annotation runs on across the line between them, which half of th
 beam) frames like a doorway, and across which the flooring often changes (``SECOND_FLOOR_CHANCE`` in
 :mod:`gprcli.data.synth`).
 
-The renderer follows a link (:class:`gprcli.data.synth_render.Portal`); the annotation of a room is its
+The renderer follows a link (:class:`gprcli.data.synth.render.Portal`); the annotation of a room is its
 own polygon, closed across the doorway, with the door/opening on it, exactly as ZInD annotates.
 Furniture (boxes: random ones, and sofas, beds, cabinets, shelves and kitchen counters against the walls)
 occludes the walls in the images but, as in ZInD, is no part of any annotation; so do beams and soffits
@@ -33,7 +33,7 @@ import shapely
 from shapely.geometry import Point, Polygon
 from shapely.geometry import box as shapely_box
 
-from gprcli.data.synth_rooms import (
+from gprcli.data.synth.rooms import (
     Box,
     FeatureSizes,
     Room,

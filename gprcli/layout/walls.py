@@ -20,7 +20,7 @@ is at the origin and the points go round it in order, one per panorama column
 4. **Snapping.** A wall within ``snap_deg`` of the room's wall direction (or its perpendicular) is turned
    onto it when the turn moves its ends within the same allowance: a long wall 10 deg off is a diagonal
    wall, a short one is noise. Walls further off keep their angle (bay windows, non-Manhattan rooms).
-   The direction is measured from the image (:mod:`gprcli.manhattan`) or, without one, from the walls.
+   The direction is measured from the image (:mod:`gprcli.layout.manhattan`) or, without one, from the walls.
    Neighbouring snapped walls that are parallel and within their allowance of one line are merged.
 5. **Corners.** Where one wall's run ends and the next begins, three joins compete: the walls'
    intersection (within ``reach`` of both runs' ends), a connecting edge between the two runs' ends (at
@@ -509,7 +509,7 @@ def fit_walls(
         points: (N, 2) boundary points (X, Z) going round the camera at the origin, in order (one per
             panorama column), N >= 8.
         direction: the room's wall direction (plan radians, modulo 90 deg), e.g. measured from the image
-            (:attr:`gprcli.manhattan.ManhattanFrame.plan_direction`); default: estimated from the walls
+            (:attr:`gprcli.layout.manhattan.ManhattanFrame.plan_direction`); default: estimated from the walls
             (their length-weighted mean angle modulo 90 deg).
         noise: (N,) standard deviation of each point's position (camera heights); default 1% of the
             room's size for every point.

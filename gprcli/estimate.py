@@ -1,0 +1,313 @@
+"""One pair of panoramas -> both views' layouts and the registration of B to A (:class:`PairEstimate`).
+
+The :class:`Estimator` holds a method and its network. Methods that register a pair:
+- ``gprnet``: the network predicts boundaries, correspondence and covisibility; its boundaries are
+  moved onto the images' edges (:func:`gprcli.layout.boundary.refine_boundaries`); RANSAC gives the pose,
+  which is then refined with the images (:func:`refine_with_images`): the rotation snapped to the views'
+  wall directions, the translation's direction from SIFT matches. ``refine=False`` turns off both refinements.
+- ``auto`` (the CLI's default): the verifier (:mod:`gprcli.registration.verifier`). The rotation
+  hypotheses are the four multiples of 90 deg on the views' wall directions plus the network's and SIFT's
+  own rotations; each gets its translation from SIFT bearings (with the length from the layouts) and from
+  the network's correspondences; the SIFT matches that fit each pose and the layouts' agreement choose,
+  and the margin over the runner-up is the confidence. A pair the evidence does not decide fails.
+- ``sift``: the same verifier on image evidence alone (wall directions and SIFT bearings); the network
+  only gives the layouts, whose fit gives the translation's length.
+- ``oracle`` (evaluation only): ground-truth per-column targets fed through the same code as a model's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import os
+import threading
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from gprcli.errors import InputError
+from gprcli.geometry.pose import Pose
+from gprcli.image import read_panorama
+from gprcli.layout import Layout, LayoutConfig, layout_from_boundaries
+from gprcli.registration import RansacConfig, Registration, register_prediction
+from gprcli.registration.appearance import AppearanceCue
+from gprcli.registration.verifier import VerifierConfig
+from gprcli.types import Prediction
+
+if TYPE_CHECKING:
+    from gprcli.layout.manhattan import ManhattanFrame
+    from gprcli.registration.sift import Matches, SiftConfig
+
+log = logging.getLogger(__name__)
+
+WEIGHTS_DIR = Path(__file__).parent / "weights"
+DEFAULT_WEIGHTS = WEIGHTS_DIR / "gprnet-lite0.safetensors"
+METHODS = ("gprnet", "sift", "auto")
+# Narrower images are not refined: their wall directions are too coarse to snap to (4 deg off on a
+# 256-wide pair), and a 1-pixel edge there is 4 pixels of the 1024-wide images the refinement was tuned on.
+REFINE_MIN_WIDTH = 512
+
+
+def _refine_sift():
+    from gprcli.registration.sift import SiftConfig
+
+    # The network's direction refinement (DirectionConfig) was tuned with OpenCV's contrast threshold and
+    # Lowe's 0.8; the verifier's whole-circle search takes the denser, looser default.
+    return SiftConfig(ratio=0.8, contrast_threshold=0.04)
+
+
+@dataclass(frozen=True)
+class PairEstimate:
+    """Everything estimated for one pair: both layouts, the per-column prediction and the registration."""
+
+    layout_a: Layout
+    layout_b: Layout
+    prediction: Prediction
+    registration: Registration
+
+
+def layouts_from_prediction(
+    prediction: Prediction, config: LayoutConfig = LayoutConfig(), frames: tuple | None = None
+) -> tuple[Layout, Layout]:
+    """Both views' layouts from a pair's per-column boundaries; ``frames`` (two
+    :class:`~gprcli.layout.manhattan.ManhattanFrame`) give a Manhattan layout its wall direction."""
+    return tuple(
+        layout_from_boundaries(prediction.ceiling_v[k], prediction.floor_v[k], prediction.u, config,
+                               None if frames is None else frames[k].plan_direction)
+        for k in (0, 1)
+    )
+
+
+def estimate_from_prediction(
+    prediction: Prediction,
+    layout_config: LayoutConfig = LayoutConfig(),
+    ransac_config: RansacConfig = RansacConfig(),
+    method: str = "gprnet",
+    frames: tuple | None = None,
+) -> PairEstimate:
+    """Layouts and registration from a per-column prediction (a network's, or ground truth's)."""
+    layout_a, layout_b = layouts_from_prediction(prediction, layout_config, frames)
+    registration = register_prediction(layout_a, layout_b, prediction, ransac_config, method)
+    return PairEstimate(layout_a, layout_b, prediction, registration)
+
+
+def estimate_refined(
+    raw: Prediction,
+    refined: Prediction,
+    layout_config: LayoutConfig = LayoutConfig(),
+    ransac_config: RansacConfig = RansacConfig(),
+    frames: tuple | None = None,
+) -> PairEstimate:
+    """:func:`estimate_from_prediction` of the network's prediction with refined boundaries, or of its
+    own (``raw``) where only those register: the refined floors can leave the agreeing correspondences on one
+    wall where the network's spread (1 of 100 validation pairs), and the refinement should never turn a
+    registered pair into a failure."""
+    estimate = estimate_from_prediction(refined, layout_config, ransac_config, "gprnet", frames)
+    if estimate.registration.ok or refined is raw:
+        return estimate
+    fallback = estimate_from_prediction(raw, layout_config, ransac_config, "gprnet", frames)
+    if not fallback.registration.ok:
+        return estimate
+    log.info("registered with the network's own boundaries (refined ones: %s)", estimate.registration.reason)
+    return fallback
+
+
+def refine_with_images(
+    network: PairEstimate,
+    frames: tuple[ManhattanFrame, ManhattanFrame],
+    full_a: np.ndarray,
+    full_b: np.ndarray,
+    config: RansacConfig = RansacConfig(),
+    matches: Matches | None = None,
+) -> tuple[Registration, Matches | None]:
+    """The network's registration refined with image evidence the network does not use precisely.
+
+    1. The rotation is snapped to the two views' wall directions and the translation refit to the
+       layouts (:func:`gprcli.registration.snap.snap_registration`).
+    2. If it was snapped, the translation's direction is re-estimated from SIFT matches with the rotation
+       held (:func:`gprcli.registration.sift.direction_given_rotation`), its length kept. ``extra["sift_direction"]``
+       records the inliers and the change.
+
+    ``matches``: the pair's SIFT matches if already computed. Returns the registration and the SIFT matches
+    (None if step 2 did not run and none were given), which the ``sift`` and ``auto`` methods reuse.
+    """
+    from gprcli.registration.sift import direction_given_rotation, match_panoramas
+    from gprcli.registration.snap import snap_registration
+
+    reg = snap_registration(network.registration, *frames, network.layout_a, network.layout_b,
+                            network.prediction, config)
+    if not reg.ok or not reg.extra["manhattan"]["snapped"]:
+        return reg, matches
+    if matches is None:
+        matches = match_panoramas(full_a, full_b, _refine_sift())
+    pose = reg.a_from_b
+    prior = math.degrees(math.atan2(pose.t[0], pose.t[1]))
+    phi, inliers = direction_given_rotation(pose.rotation_deg, prior, matches)
+    info = {"inliers": inliers, "matches": len(matches), "change_deg": None}
+    if phi is not None:
+        length = float(np.linalg.norm(pose.t))
+        pose = Pose(pose.rotation_deg, (length * math.sin(math.radians(phi)), length * math.cos(math.radians(phi))))
+        info["change_deg"] = (phi - prior + 180.0) % 360.0 - 180.0
+    return dataclasses.replace(reg, a_from_b=pose, extra={**reg.extra, "sift_direction": info}), matches
+
+
+class Estimator:
+    """Registers pairs of panorama images with one method; loads the network once, lazily.
+
+    Args:
+        method: "gprnet", "sift" or "auto".
+        weights: checkpoint file; default the weights shipped in the package.
+        layout_config, ransac_config: post-processing settings.
+        model: an already built network to use instead of loading ``weights``.
+        refine: refine the network's boundaries and pose with the images (:meth:`refined`,
+            :func:`refine_with_images`).
+    """
+
+    def __init__(
+        self,
+        method: str = "gprnet",
+        weights: str | os.PathLike | None = None,
+        layout_config: LayoutConfig = LayoutConfig(),
+        ransac_config: RansacConfig = RansacConfig(),
+        model=None,
+        refine: bool = True,
+        verifier_config: VerifierConfig = VerifierConfig(),
+    ):
+        if method not in METHODS:
+            raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+        self.method = method
+        self.weights = Path(weights) if weights is not None else DEFAULT_WEIGHTS
+        self.layout_config = layout_config
+        self.ransac_config = ransac_config
+        self.refine = refine
+        self.verifier_config = verifier_config
+        self.appearance = AppearanceCue(verifier_config.appearance)
+        self._loader: threading.Thread | None = None
+        if model is not None:
+            self.__dict__["model"] = model  # an in-memory network (e.g. during training)
+
+    def load_in_background(self) -> None:
+        """Start loading the network (importing torch, reading the weights: over a second of a cold run) on
+        a thread, so that it overlaps the work that needs no network (decoding the images, the wall
+        directions, SIFT). :attr:`model` waits for it; a failure there is raised again, on the caller's
+        thread, by the next use of :attr:`model`."""
+        if "model" in self.__dict__ or self._loader is not None:
+            return
+
+        def load() -> None:
+            try:
+                self.model  # noqa: B018
+            except Exception:  # noqa: BLE001 - raised again where the model is used
+                pass
+
+        self._loader = threading.Thread(target=load, name="gprcli-model-load", daemon=True)
+        self._loader.start()
+
+    @cached_property
+    def model(self):
+        loader = self._loader
+        if loader is not None and loader is not threading.current_thread():
+            loader.join()
+            if "model" in self.__dict__:
+                return self.__dict__["model"]
+        from gprcli.model.checkpoint import load_checkpoint
+
+        if not self.weights.exists():
+            raise InputError(
+                f"{self.weights}: no such weights file"
+                + (
+                    " (the package ships none yet: train with `gpr train` and pass --weights)"
+                    if self.weights == DEFAULT_WEIGHTS
+                    else ""
+                )
+            )
+        model, config, _ = load_checkpoint(self.weights)
+        return model
+
+    @property
+    def input_size(self) -> tuple[int, int]:
+        config = self.model.config
+        return config.image_width, config.image_height
+
+    def read(self, path: str | os.PathLike) -> np.ndarray:
+        """A panorama at the network's input size."""
+        return read_panorama(path, self.input_size)
+
+    def predict(self, image_a: np.ndarray, image_b: np.ndarray) -> Prediction:
+        from gprcli.model.gprnet import predict
+
+        return predict(self.model, image_a, image_b)
+
+    def refined(self, prediction: Prediction, full_a: np.ndarray, full_b: np.ndarray) -> Prediction:
+        """The prediction with its boundaries refined on ``full_a``/``full_b`` when refining and both
+        are at least ``REFINE_MIN_WIDTH`` wide (:func:`gprcli.layout.boundary.refine_boundaries`); else as it is."""
+        if not self.refine or min(full_a.shape[1], full_b.shape[1]) < REFINE_MIN_WIDTH:
+            return prediction
+        from gprcli.layout.boundary import refine_boundaries
+
+        return refine_boundaries(prediction, full_a, full_b)
+
+    @property
+    def sift_config(self) -> SiftConfig:
+        """The SIFT settings of this method's matches."""
+        from gprcli.registration.sift import SiftConfig
+
+        return _refine_sift() if self.method == "gprnet" else SiftConfig()
+
+    def wall_frame(self, full: np.ndarray) -> ManhattanFrame | None:
+        """A view's wall direction for the refinement; None when it is off or the image is too small."""
+        if not self.refine or full.shape[1] < REFINE_MIN_WIDTH:
+            return None
+        from gprcli.layout.manhattan import manhattan_frame
+
+        return manhattan_frame(full)
+
+    def estimate(self, image_a: np.ndarray, image_b: np.ndarray, full_a=None, full_b=None,
+                 frames: tuple | None = None, features: tuple | None = None) -> PairEstimate:
+        """Register B to A: ``image_a``/``image_b`` at the network's input size, ``full_a``/``full_b`` at
+        up to ``gprcli.pipeline.FEATURE_SIZE`` (:func:`gprcli.pipeline.feature_image`; default: the same
+        images) for SIFT and the wall directions; ``frames``: the views' :meth:`wall_frame` and
+        ``features`` their :func:`~gprcli.registration.sift.extract_features`, if already computed."""
+        full_a = image_a if full_a is None else full_a
+        full_b = image_b if full_b is None else full_b
+        if frames is None:
+            frames = (self.wall_frame(full_a), self.wall_frame(full_b))
+        wall_frames = frames
+        if any(f is None for f in frames):
+            frames = None
+        raw = self.predict(image_a, image_b)
+        network = estimate_refined(raw, self.refined(raw, full_a, full_b), self.layout_config,
+                                   self.ransac_config, frames)
+        prediction = network.prediction
+        matches = None
+        if features is not None:
+            from gprcli.registration.sift import match_features
+
+            matches = match_features(*features, self.sift_config)
+        if self.method == "gprnet":
+            if frames is not None and network.registration.ok:
+                registration, _ = refine_with_images(network, frames, full_a, full_b, self.ransac_config, matches)
+                network = dataclasses.replace(network, registration=registration)
+            return network
+        from gprcli.registration.hypotheses import verifier_proposals
+        from gprcli.registration.sift import match_panoramas, register_sift
+        from gprcli.registration.verifier import verify
+
+        if matches is None:
+            matches = match_panoramas(full_a, full_b)
+        layout_a, layout_b = network.layout_a, network.layout_b
+        sift = register_sift(full_a, full_b, depth_a=layout_a.depth, depth_b=layout_b.depth, u_grid=prediction.u,
+                             seed=self.ransac_config.seed, matches=matches)
+        proposals, vote = verifier_proposals(network.registration, sift, self.method)
+        config = self.verifier_config
+        if self.method == "sift":  # images only: the network gives the layouts (the length), not the pose
+            config = dataclasses.replace(config, agreement_weight=0.0, consistent_agreement_weight=0.0,
+                                         network_translation=False)
+        registration = verify(layout_a, layout_b, prediction, wall_frames, matches, proposals, config,
+                              self.ransac_config, self.method, vote,
+                              lambda: self.appearance.similarity(full_a, full_b))
+        return PairEstimate(layout_a, layout_b, prediction, registration)

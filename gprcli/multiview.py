@@ -1,0 +1,128 @@
+"""Many views of one room: every pair registered, the poses chained along the most confident
+registrations, the layouts fused into one plan."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from gprcli.errors import InputError
+from gprcli.estimate import Estimator, PairEstimate
+from gprcli.fusion import FloorPlan, fuse
+from gprcli.geometry.pose import Pose
+from gprcli.image import same_image
+from gprcli.layout import Layout, layout_from_boundaries
+from gprcli.registration import Registration
+
+
+@dataclass(frozen=True)
+class Reconstruction:
+    """A multi-view result: the plan (None if some view could not be registered, unless ``partial``: then
+    the registered views') and its parts."""
+
+    plan: FloorPlan | None
+    layouts: list[Layout]
+    poses: list[Pose | None]
+    edges: list[tuple[int, int, Registration]]  # (parent, child, registration child -> parent)
+    estimates: dict[tuple[int, int], PairEstimate]
+
+    @property
+    def unregistered(self) -> list[int]:
+        return [i for i, p in enumerate(self.poses) if p is None]
+
+
+def reconstruct(
+    images: list[np.ndarray],
+    estimator: Estimator,
+    names: list[str] | None = None,
+    camera_height_m: float | None = None,
+    full_images: list[np.ndarray] | None = None,
+    progress=None,
+    frames: list | None = None,
+    partial: bool = False,
+) -> Reconstruction:
+    """Register every view to the first and fuse.
+
+    Every pair of views is registered; the poses are chained along the most confident registrations
+    (a maximum spanning tree grown from view 0, Prim's algorithm), so a view that does not see view 0
+    well can still join through another. Each view's layout is the median of its boundaries over all
+    the pairs it is in.
+
+    Args:
+        images: V >= 2 panoramas at the network's input size.
+        estimator: the registration method.
+        progress: optional callable(advance) called once per pair.
+        frames: each view's :meth:`Estimator.wall_frame` of its full image, if already measured.
+        partial: where some views cannot be registered, fuse those that are (view 0 and at least one
+            other) instead of giving no plan.
+    """
+    v = len(images)
+    if v < 2:
+        raise InputError("reconstruction needs at least two panoramas")
+    full = full_images if full_images is not None else images
+    # Each view's wall direction and, when there are several pairs to match, SIFT features, computed once.
+    if frames is None:
+        frames = [estimator.wall_frame(f) for f in full]
+    features = [None] * v
+    if v > 2 and (estimator.method != "gprnet" or all(f is not None for f in frames)):
+        from gprcli.registration.sift import extract_features
+
+        features = [extract_features(f, estimator.sift_config) for f in full]
+    estimates: dict[tuple[int, int], PairEstimate] = {}
+    for i in range(v):
+        for j in range(i + 1, v):
+            pair_features = None if features[i] is None else (features[i], features[j])
+            estimate = estimator.estimate(images[i], images[j], full[i], full[j], (frames[i], frames[j]),
+                                          pair_features)
+            if same_image(images[i], images[j]):  # a duplicate says nothing about where it was taken
+                failed = Registration.failed("the same image twice", estimator.method)
+                estimate = dataclasses.replace(estimate, registration=failed)
+            estimates[(i, j)] = estimate
+            if progress is not None:
+                progress(1)
+
+    # Per-view layouts: median boundaries over the pairs.
+    layouts = []
+    for k in range(v):
+        ceil, floor = [], []
+        for (i, j), est in estimates.items():
+            if k in (i, j):
+                side = 0 if k == i else 1
+                ceil.append(est.prediction.ceiling_v[side])
+                floor.append(est.prediction.floor_v[side])
+        u = next(iter(estimates.values())).prediction.u
+        layouts.append(
+            layout_from_boundaries(
+                np.median(ceil, axis=0), np.median(floor, axis=0), u, estimator.layout_config,
+                None if frames[k] is None else frames[k].plan_direction,
+            )
+        )
+
+    # Maximum-confidence spanning tree from view 0.
+    poses: list[Pose | None] = [Pose.identity()] + [None] * (v - 1)
+    edges = []
+    while True:
+        best = None
+        for (i, j), est in estimates.items():
+            reg = est.registration
+            if not reg.ok or (poses[i] is None) == (poses[j] is None):
+                continue
+            if best is None or reg.confidence > best[2].confidence:
+                best = (i, j, reg)
+        if best is None:
+            break
+        i, j, reg = best
+        if poses[i] is not None:  # j joins: view0_from_j = view0_from_i o i_from_j
+            poses[j] = poses[i].compose(reg.a_from_b)
+            edges.append((i, j, reg))
+        else:  # i joins: view0_from_i = view0_from_j o j_from_i
+            poses[i] = poses[j].compose(reg.a_from_b.inverse())
+            edges.append((j, i, reg))
+    kept = [k for k in range(v) if poses[k] is not None]
+    plan = None
+    if len(kept) == v or (partial and len(kept) >= 2):
+        plan = fuse([layouts[k] for k in kept], [poses[k] for k in kept],
+                    [names[k] if names is not None else f"view {k}" for k in kept], camera_height_m)
+    return Reconstruction(plan, layouts, poses, edges, estimates)

@@ -11,8 +11,15 @@ the annotated corner count and, per mode, the plan's vertex count and its 2D IoU
 vertices / annotated corners, the ratio of the median counts, the mean IoU, and the milliseconds of
 :func:`~gprcli.layout.layout_from_boundaries` per view.
 
-The issue's targets (15) for the default: median vertices at most 2 x the annotated corners, and mean IoU
-at most 0.01 below raw's.
+For the default polygon it also scores what each edge is (:mod:`gprcli.layout.edges`) against the
+annotation's walls (``layout_visible`` less its occlusions, :func:`gprcli.metrics.annotated_edge_kinds`):
+per view the share of the length marked wall that lies within 0.15 camera heights of an annotated wall
+(``wall prec``), the share of the annotated walls' length found as wall (``wall rec``), and the median
+distance of the plan's real corners (two walls meeting) to the nearest annotated real corner (``corner``,
+camera heights); the summary sums the lengths over views and takes the median over all corners.
+
+Targets for the default: median vertices at most 2 x the annotated corners, and mean IoU at most 0.01
+below raw's; walls marked 0.9 right, corners 0.10 camera heights off (median).
 """
 
 from __future__ import annotations
@@ -39,10 +46,11 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     from gprcli.data.zind import load_root
     from gprcli.estimate import Estimator
+    from gprcli.export.room_json import plan_edge_kinds, plan_outline
     from gprcli.fusion import fuse
     from gprcli.geometry.pose import Pose
     from gprcli.layout import LayoutConfig, layout_from_boundaries
-    from gprcli.metrics import iou2d
+    from gprcli.metrics import annotated_edge_kinds, corner_errors, iou2d, wall_agreement
     from gprcli.pipeline import read_inputs
 
     default = LayoutConfig()
@@ -64,8 +72,13 @@ def main() -> None:
             layout = layout_from_boundaries(prediction.ceiling_v[0], prediction.floor_v[0], prediction.u, config,
                                             direction)
             seconds[mode] += time.perf_counter() - start
-            plan = fuse([layout], [Pose.identity()]).polygon  # the polygon `gpr layout` writes
-            row[mode] = (len(plan), iou2d(plan, pano.layout_visible))
+            plan = fuse([layout], [Pose.identity()])  # the plan `gpr layout` writes
+            row[mode] = (len(plan.polygon), iou2d(plan.polygon, pano.layout_visible))
+            if mode == default.polygon:
+                ring = plan_outline(plan)
+                kinds, gt_kinds = plan_edge_kinds(plan), annotated_edge_kinds(pano.layout_visible)
+                row["wall_lengths"] = wall_agreement(ring, kinds, pano.layout_visible, gt_kinds)
+                row["corners_off"] = corner_errors(ring, kinds, pano.layout_visible, gt_kinds)
         rows.append(row)
         print(f"\r{k + 1}/{len(views)}", end="", file=sys.stderr, flush=True)
     print(file=sys.stderr)
@@ -74,10 +87,18 @@ def main() -> None:
 
     print(f"python bench/walls.py {' '.join(sys.argv[1:])}   ({len(rows)} views; default polygon: {default.polygon})")
     header = "".join(f" {mode + ' verts':>15s} {'IoU':>6s}" for mode in MODES)
-    print(f"{'view':34s} {'corners':>7s}{header}")
+    print(f"{'view':34s} {'corners':>7s}{header} {'wall prec':>9s} {'wall rec':>8s} {'corner':>7s}")
+
+    def share(num: float, den: float) -> str:
+        return f"{num / den:.3f}" if den > 0 else "-"
+
     for row in rows:
         cells = "".join(f" {row[m][0]:15d} {row[m][1]:6.3f}" for m in MODES)
-        print(f"{row['view']:34s} {row['corners']:7d}{cells}")
+        on, marked, found, annotated = row["wall_lengths"]
+        off = row["corners_off"]
+        corner = f"{np.median(off):7.3f}" if len(off) else f"{'-':>7s}"
+        print(f"{row['view']:34s} {row['corners']:7d}{cells} {share(on, marked):>9s} {share(found, annotated):>8s} "
+              f"{corner}")
     corners = np.array([r["corners"] for r in rows], dtype=float)
     print(f"\n{'mode':10s} {'median verts/corners':>20s} {'median verts / median corners':>30s} "
           f"{'mean IoU':>9s} {'ms/view':>8s}")
@@ -89,6 +110,12 @@ def main() -> None:
                          float(ious.mean()))
         print(f"{mode:10s} {summary[mode][0]:20.2f} {summary[mode][1]:30.2f} {summary[mode][2]:9.4f} "
               f"{1000 * seconds[mode] / len(rows):8.1f}")
+    on, marked, found, annotated = np.sum([r["wall_lengths"] for r in rows], axis=0)
+    off = np.concatenate([r["corners_off"] for r in rows])
+    print(f"\ndefault ({default.polygon}) edges: {share(on, marked)} of the length marked wall lies within 0.15 "
+          f"of an annotated wall (aim 0.9), {share(found, annotated)} of the annotated walls' length is found as "
+          f"wall; real corners {np.median(off) if len(off) else float('nan'):.3f} camera heights from the "
+          f"annotated ones (median of {len(off)}; aim 0.10)")
     ratio, ratio_of_medians, mean_iou = summary[default.polygon]
     change = mean_iou - summary["raw"][2]
     print(f"\ndefault ({default.polygon}): median verts/corners {ratio:.2f} (target <= 2: "

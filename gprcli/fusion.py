@@ -56,6 +56,9 @@ class FloorPlan:
         camera_height_m: metres per camera height, used by the exports (1.6 m unless measured).
         camera_height_known: whether ``camera_height_m`` was given by the user or the data, rather than
             the default.
+        view_edge_kinds: each view's edge kinds, aligned with ``view_polygons``
+            (:attr:`gprcli.layout.view.Layout.edge_kinds`); empty: every edge a wall. The outline's own
+            kinds follow from them (:func:`gprcli.export.room_json.plan_edge_kinds`).
     """
 
     polygon: np.ndarray
@@ -66,6 +69,7 @@ class FloorPlan:
     camera_height_m: float = DEFAULT_CAMERA_HEIGHT_M
     camera_height_known: bool = False
     extra: dict = field(default_factory=dict)
+    view_edge_kinds: list[tuple[str, ...]] = field(default_factory=list)
 
     @property
     def camera_positions(self) -> np.ndarray:
@@ -124,6 +128,7 @@ def fuse(
         names=names,
         camera_height_m=DEFAULT_CAMERA_HEIGHT_M if camera_height_m is None else float(camera_height_m),
         camera_height_known=camera_height_m is not None,
+        view_edge_kinds=[layout.edge_kinds for layout in layouts],
     )
 
 

@@ -15,6 +15,7 @@ from shapely.geometry import Polygon
 
 from gprcli.geometry.polygon import to_shapely
 from gprcli.geometry.pose import Pose, wrap_degrees
+from gprcli.layout.edges import WALL, distance_to_segments, layout_edge_kinds
 
 # delta_1 threshold: a pixel is right when max(d_pred / d_gt, d_gt / d_pred) < DELTA1_THRESHOLD.
 DELTA1_THRESHOLD = 1.25
@@ -191,3 +192,82 @@ def aggregate(records: Sequence[PairResult]) -> dict:
     out["failed"] = n - len(ok)
     out["seconds_per_pair"] = float(np.mean([r.seconds for r in records])) if n else math.nan
     return {key: out[key] for key in AGGREGATE_KEYS}
+
+
+# --------------------------------------------------------------------------------------------------
+# Walls and corners of one view's plan against its annotation
+# --------------------------------------------------------------------------------------------------
+# An annotated edge (ZInD's layout_visible) within this of the camera's ray is the annotation's occlusion,
+# not a wall: the sample's 16 views have theirs at 0.02 to 1.6 deg, their walls at 3.9 deg and more but
+# for a closet wall the camera stands against (1.9 deg), which it does not see either.
+ANNOTATED_OCCLUSION_DEG = 2.0
+# A wall within this of an annotated wall (camera heights) is where the annotation has one.
+WALL_TOLERANCE = 0.15
+
+
+def annotated_edge_kinds(visible: np.ndarray) -> tuple[str, ...]:
+    """The kinds of an annotated visible layout's edges, seen from the camera at the origin: walls, and
+    occlusions where an edge runs along the camera's ray (:data:`ANNOTATED_OCCLUSION_DEG`)."""
+    return layout_edge_kinds(np.asarray(visible, dtype=np.float64), max_grazing_deg=ANNOTATED_OCCLUSION_DEG)
+
+
+def _wall_samples(ring: np.ndarray, kinds: Sequence[str], step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points every ``step`` along the ring's wall edges, and the length each stands for."""
+    points, weights = [], []
+    for a, b, kind in zip(ring, np.roll(ring, -1, axis=0), kinds, strict=True):
+        length = float(np.linalg.norm(b - a))
+        if kind != WALL or length == 0.0:
+            continue
+        n = max(int(math.ceil(length / step)), 1)
+        t = (np.arange(n) + 0.5) / n
+        points.append(a + t[:, None] * (b - a))
+        weights.append(np.full(n, length / n))
+    if not points:
+        return np.zeros((0, 2)), np.zeros(0)
+    return np.concatenate(points), np.concatenate(weights)
+
+
+def _distance_to_walls(points: np.ndarray, ring: np.ndarray, kinds: Sequence[str]) -> np.ndarray:
+    """(P,) each point's distance to the nearest wall edge of a ring (inf without walls)."""
+    walls = np.array([k == WALL for k in kinds], dtype=bool)
+    if not walls.any() or len(points) == 0:
+        return np.full(len(points), np.inf)
+    return distance_to_segments(points, ring[walls], np.roll(ring, -1, axis=0)[walls]).min(axis=1)
+
+
+def wall_agreement(
+    ring: np.ndarray, kinds: Sequence[str], gt: np.ndarray, gt_kinds: Sequence[str],
+    tolerance: float = WALL_TOLERANCE, step: float = 0.02,
+) -> tuple[float, float, float, float]:
+    """How the walls of a plan lie on an annotation's walls, by length (one frame, camera heights).
+
+    Returns:
+        (length of the plan's walls within ``tolerance`` of an annotated wall, length of the plan's walls,
+        length of the annotated walls within ``tolerance`` of a plan's wall, length of the annotated walls):
+        the first over the second is the share of what is marked wall that is a wall (precision), the
+        third over the fourth the share of the annotated walls found as walls (recall). Sums over views
+        weight each by its walls' length.
+    """
+    ring, gt = np.asarray(ring, dtype=np.float64), np.asarray(gt, dtype=np.float64)
+    points, weights = _wall_samples(ring, kinds, step)
+    gt_points, gt_weights = _wall_samples(gt, gt_kinds, step)
+    on_gt = _distance_to_walls(points, gt, gt_kinds) <= tolerance
+    found = _distance_to_walls(gt_points, ring, kinds) <= tolerance
+    return (float(weights[on_gt].sum()), float(weights.sum()), float(gt_weights[found].sum()),
+            float(gt_weights.sum()))
+
+
+def real_corners(ring: np.ndarray, kinds: Sequence[str]) -> np.ndarray:
+    """(C, 2) the vertices where two walls meet (both edges walls), not the ends of an occlusion."""
+    ring = np.asarray(ring, dtype=np.float64)
+    walls = np.array([k == WALL for k in kinds], dtype=bool)
+    return ring[walls & np.roll(walls, 1)]  # vertex i: edge i - 1 arrives, edge i leaves
+
+
+def corner_errors(ring: np.ndarray, kinds: Sequence[str], gt: np.ndarray, gt_kinds: Sequence[str]) -> np.ndarray:
+    """(C,) the distance (camera heights) from each of the plan's real corners to the nearest annotated real
+    corner; empty where either has none."""
+    mine, theirs = real_corners(ring, kinds), real_corners(gt, gt_kinds)
+    if len(mine) == 0 or len(theirs) == 0:
+        return np.zeros(0)
+    return np.linalg.norm(mine[:, None, :] - theirs[None, :, :], axis=2).min(axis=1)

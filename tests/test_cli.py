@@ -395,8 +395,9 @@ def test_layout_refines_the_floor_on_the_image_unless_told_not_to(tmp_path):
     assert refined.shape != network.shape or not np.allclose(refined, network)
 
 
-def _wall_counts(stem: Path) -> tuple[int, int, int]:
-    """(SVG length labels, DXF DIMENSIONs, room JSON polygon vertices) of the plan files at ``stem``."""
+def _wall_counts(stem: Path) -> tuple[int, int, int, int]:
+    """(SVG length labels, DXF DIMENSIONs, room JSON edges that are walls, room JSON polygon vertices) of the
+    plan files at ``stem``."""
     import xml.etree.ElementTree as ET
 
     import ezdxf
@@ -404,7 +405,9 @@ def _wall_counts(stem: Path) -> tuple[int, int, int]:
     svg = ET.parse(stem.with_suffix(".svg")).getroot()
     labels = [t for t in svg.iter("{http://www.w3.org/2000/svg}text") if t.get("class") == "wall-length"]
     dims = ezdxf.readfile(stem.with_suffix(".dxf")).modelspace().query('DIMENSION[layer=="DIMENSIONS"]')
-    return len(labels), len(dims), len(json.loads(stem.with_suffix(".json").read_text())["polygon"])
+    room = json.loads(stem.with_suffix(".json").read_text())
+    assert len(room["edge_kinds"]) == len(room["polygon"])
+    return len(labels), len(dims), room["edge_kinds"].count("wall"), len(room["polygon"])
 
 
 @pytest.mark.ifc
@@ -415,10 +418,10 @@ def test_reconstruct_dimensions_every_wall_and_writes_ifc(pair, tiny_weights, or
                     "--ifc", model, "--wall-thickness", 0.2)
     assert result.exit_code == 0, result.output
     assert f"wrote {model}" in result.output
-    labels, dims, corners = _wall_counts(mesh)
-    assert labels == dims == corners >= 4
+    labels, dims, walls, corners = _wall_counts(mesh)
+    assert labels == dims == walls and corners >= walls >= 4
     ifc = ifcopenshell.open(str(model))
-    assert len(ifc.by_type("IfcWall")) == corners and len(ifc.by_type("IfcSpace")) == 1
+    assert len(ifc.by_type("IfcWall")) == walls and len(ifc.by_type("IfcSpace")) == 1
 
 
 @pytest.mark.ifc
@@ -429,8 +432,8 @@ def test_layout_writes_an_ifc_model_as_output_and_a_preview(pair, tiny_weights, 
     assert result.exit_code == 0, result.output
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
         ["room.ifc", "room.svg", "room.dxf", "room.json", "preview.png"])
-    labels, dims, corners = _wall_counts(model)
-    assert labels == dims == corners == len(ifcopenshell.open(str(model)).by_type("IfcWall"))
+    labels, dims, walls, corners = _wall_counts(model)
+    assert labels == dims == walls == len(ifcopenshell.open(str(model)).by_type("IfcWall")) and walls <= corners
     image = cv2.imread(str(preview))
     assert image is not None and image.shape[1] == 1024 and image.shape[0] > 512  # panorama over plan
 

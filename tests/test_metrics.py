@@ -114,3 +114,42 @@ def test_aggregate_empty():
     out = aggregate([])
     assert out["pairs"] == 0 and out["failed"] == 0
     assert math.isnan(out["R_mAA@5"]) and math.isnan(out["iou2d_visible"])
+
+
+# --------------------------------------------------------------------------------------------------
+# Walls and corners against an annotation
+# --------------------------------------------------------------------------------------------------
+def test_annotated_kinds_read_an_edge_along_the_camera_ray_as_an_occlusion():
+    from gprcli.metrics import annotated_edge_kinds
+
+    # Seen from the origin: a wall face on, then an edge along the ray from (1, 1) out to (3, 3).
+    visible = np.array([[1.0, -1.0], [1.0, 1.0], [3.0, 3.0], [-3.0, 3.0], [-3.0, -1.0]])
+    assert annotated_edge_kinds(visible) == ("wall", "occlusion", "wall", "wall", "wall")
+
+
+def test_wall_agreement_known_lengths():
+    from gprcli.metrics import wall_agreement
+
+    gt = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0], [0.0, 3.0]])
+    exact = wall_agreement(gt, ("wall",) * 4, gt, ("wall",) * 4)
+    np.testing.assert_allclose(exact, (14.0, 14.0, 14.0, 14.0))
+    # The plan marks the 4-long top edge an occlusion, and its right wall lies 0.5 off the truth.
+    plan = np.array([[0.0, 0.0], [4.5, 0.0], [4.5, 3.0], [0.0, 3.0]])
+    on, marked, found, annotated = wall_agreement(plan, ("wall", "wall", "occlusion", "wall"), gt, ("wall",) * 4)
+    assert marked == pytest.approx(4.5 + 3.0 + 3.0)
+    assert on == pytest.approx(4.15 + 3.0, abs=0.03)  # the bottom up to x = 4.15 and the left wall
+    assert annotated == pytest.approx(14.0)
+    # The bottom and the left walls, and the 0.15 of the right and of the top walls that lie within 0.15 of
+    # the plan's bottom and left walls: the rest of the right wall is 0.5 away, the top an occlusion.
+    assert found == pytest.approx(4.0 + 3.0 + 0.15 + 0.15, abs=0.03)
+
+
+def test_corner_errors_skip_the_ends_of_occlusions():
+    from gprcli.metrics import corner_errors, real_corners
+
+    gt = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0], [0.0, 3.0]])
+    plan = gt + [[0.1, 0.0], [0.0, 0.0], [0.0, 0.2], [0.0, 0.0]]
+    kinds = ("wall", "wall", "occlusion", "wall")  # vertices 2 and 3 end the occlusion
+    np.testing.assert_allclose(real_corners(plan, kinds), plan[[0, 1]])
+    np.testing.assert_allclose(corner_errors(plan, kinds, gt, ("wall",) * 4), [0.1, 0.0])
+    assert len(corner_errors(plan, ("occlusion",) * 4, gt, ("wall",) * 4)) == 0

@@ -4,10 +4,13 @@ Coordinates are metres with DXF's math orientation (x right, y up), so a floor-p
 frame is DXF ``(x, y) = (X, Z)`` (:func:`gprcli.geometry.equirect.plan_xy`); view 0 looks along +y.
 ``$INSUNITS`` is 6 (metres). Layers:
 
-- ``WALLS``: the room outline as a closed LWPOLYLINE (the walls);
+- ``WALLS``: the edges that are walls the cameras saw: the room outline as one closed LWPOLYLINE when every
+  edge is a wall, else an open LWPOLYLINE per stretch of walls (:mod:`gprcli.layout.edges`);
+- ``OPENINGS`` (linetype DASHED) and ``OCCLUSIONS`` (DOT): the other edges, an open LWPOLYLINE per stretch,
+  neither dimensioned;
 - ``ROOM``: the room outline as a closed LWPOLYLINE plus a label (area, height) at its centroid;
 - ``VIEWS``: each view's own layout outline, closed LWPOLYLINEs;
-- ``DIMENSIONS``: one aligned DIMENSION per wall (:func:`gprcli.export.walls.plan_walls`) measuring it in
+- ``DIMENSIONS``: one aligned DIMENSION per wall edge (:func:`gprcli.export.walls.plan_walls`) measuring it in
   metres, its dimension line outside the room, with ezdxf's rendered block so that any viewer shows it;
 - ``CAMERAS``: a circle, a heading line (the view's +Z) and the view's number per camera (placed to cover
   no other number or camera), and under the plan the legend, one line ``"<number>  <file name>"`` per view;
@@ -33,11 +36,14 @@ from gprcli.export.room_json import (
     view_polygons,
 )
 from gprcli.export.svg import camera_labels, heading_ticks, place_labels, tick_points
-from gprcli.export.walls import plan_walls
+from gprcli.export.walls import edge_runs, plan_walls
 from gprcli.fusion import FloorPlan
 from gprcli.geometry.equirect import plan_xy
+from gprcli.layout.edges import OCCLUSION, OPENING, WALL
 
-LAYERS = {"WALLS": 7, "ROOM": 8, "DIMENSIONS": 3, "VIEWS": 9, "CAMERAS": 1, "NOTES": 7}  # name -> ACI colour
+LAYERS = {"WALLS": 7, "OPENINGS": 7, "OCCLUSIONS": 8, "ROOM": 8, "DIMENSIONS": 3, "VIEWS": 9, "CAMERAS": 1,
+          "NOTES": 7}  # name -> ACI colour
+EDGE_LAYERS = {WALL: ("WALLS", "CONTINUOUS"), OPENING: ("OPENINGS", "DASHED"), OCCLUSION: ("OCCLUSIONS", "DOT")}
 INSUNITS_METRES = 6
 
 
@@ -48,16 +54,23 @@ def plan_dxf(plan: FloorPlan) -> ezdxf.document.Drawing:
     lo, hi = plan_bounds_m(plan)
     text_h = 0.03 * max(float(np.max(hi - lo)), 1.0)
 
-    doc = ezdxf.new("R2010")
+    doc = ezdxf.new("R2010", setup=["linetypes"])
     doc.units = ezdxf.units.M
     doc.header["$INSUNITS"] = INSUNITS_METRES
     doc.header["$MEASUREMENT"] = 1  # metric
+    linetypes = {layer: linetype for layer, linetype in EDGE_LAYERS.values()}
     for name, colour in LAYERS.items():
-        doc.layers.add(name, color=colour)
+        doc.layers.add(name, color=colour, linetype=linetypes.get(name, "CONTINUOUS"))
     msp = doc.modelspace()
 
+    walls = plan_walls(plan)
+    ring = plan_xy(walls.start)
+    kinds = np.asarray(walls.kind)
+    for kind, (layer, _) in EDGE_LAYERS.items():
+        for run, closed in edge_runs(kinds == kind):
+            msp.add_lwpolyline([tuple(map(float, p)) for p in ring[run]], close=closed,
+                               dxfattribs={"layer": layer, "const_width": 0.0})
     pts = [tuple(map(float, p)) for p in poly]
-    msp.add_lwpolyline(pts, close=True, dxfattribs={"layer": "WALLS", "const_width": 0.0})
     msp.add_lwpolyline(pts, close=True, dxfattribs={"layer": "ROOM"})
     c = Polygon(poly).representative_point()
     label = f"area {abs(signed_area(poly)):.2f} m2, height {plan.height_m:.2f} m"
@@ -100,7 +113,7 @@ def plan_dxf(plan: FloorPlan) -> ezdxf.document.Drawing:
 
 
 def _add_dimensions(msp, plan: FloorPlan, text_h: float) -> None:
-    """An aligned DIMENSION per wall on layer DIMENSIONS: metres to the centimetre, offset out of the room."""
+    """An aligned DIMENSION per wall edge on layer DIMENSIONS: metres to the centimetre, offset out of the room."""
     walls = plan_walls(plan)
     style = {
         "dimtxt": 0.8 * text_h,  # text height
@@ -115,7 +128,10 @@ def _add_dimensions(msp, plan: FloorPlan, text_h: float) -> None:
         "dimtad": 1,  # text above the dimension line
         "dimlfac": 1.0,
     }
-    for start, end, angle in zip(plan_xy(walls.start), plan_xy(walls.end), walls.angle_deg, strict=True):
+    for start, end, angle, is_wall in zip(plan_xy(walls.start), plan_xy(walls.end), walls.angle_deg, walls.is_wall,
+                                          strict=True):
+        if not is_wall:
+            continue
         # add_aligned_dim puts the dimension line left of p1 -> p2 for a positive distance and its text along
         # p1 -> p2. The ring is counter-clockwise in (x, y) = (X, Z), room on the left: walls that run right
         # (or straight up) are measured from their start with the line on the right (outside); the others

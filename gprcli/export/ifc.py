@@ -1,8 +1,9 @@
 """IFC model (IfcOpenShell, an optional extra: ``pip install "gprcli[ifc]"``): the room for BIM tools.
 
 IFC4, lengths in metres. Spatial tree: IfcProject -> IfcSite -> IfcBuilding -> IfcBuildingStorey (all
-aggregated), the room as an IfcSpace aggregated into the storey, and one IfcWall per wall of the plan
-(:func:`gprcli.export.walls.plan_walls`) contained in the storey. Geometry, "Body" SweptSolid
+aggregated), the room as an IfcSpace aggregated into the storey, and one IfcWall per wall edge of the plan
+(:func:`gprcli.export.walls.plan_walls`) contained in the storey; an opening or an occlusion
+(:mod:`gprcli.layout.edges`) is the space's boundary but no wall. Geometry, "Body" SweptSolid
 representations (IfcExtrudedAreaSolid of an IfcArbitraryClosedProfileDef, extruded up):
 
 - the space: the floor polygon, extruded from the floor (z = 0) to the ceiling (``plan.height_m``);
@@ -109,8 +110,10 @@ def plan_ifc(plan: FloorPlan, thickness: float = DEFAULT_WALL_THICKNESS_M):
                 {"NetFloorArea": area, "NetPerimeter": float(walls.length.sum()), "Height": height})
 
     products = []
-    for i, (start, direction, length, footprint) in enumerate(zip(
-            plan_xy(walls.start), plan_xy(walls.direction), walls.length, footprints, strict=True)):
+    for i, (start, direction, length, footprint, is_wall) in enumerate(zip(
+            plan_xy(walls.start), plan_xy(walls.direction), walls.length, footprints, walls.is_wall, strict=True)):
+        if not is_wall:
+            continue
         wall = api.root.create_entity(model, ifc_class="IfcWall", name=f"wall {i}", predefined_type="STANDARD")
         matrix = np.eye(4)
         matrix[:2, 0] = direction  # local x along the wall

@@ -28,8 +28,9 @@ from gprcli.export.svg import (
     tick_points,
     to_sheet,
 )
-from gprcli.export.walls import format_length, plan_walls, reading_angle_deg
+from gprcli.export.walls import edge_runs, format_length, plan_walls, reading_angle_deg
 from gprcli.fusion import FloorPlan
+from gprcli.layout.edges import OCCLUSION, OPENING, WALL
 
 _SHIFT = 4  # OpenCV sub-pixel bits
 _ONE = 1 << _SHIFT
@@ -83,10 +84,31 @@ def _draw_rotated_text(img: np.ndarray, text: str, centre: np.ndarray, angle_deg
     img[iy0:iy1, ix0:ix1] = np.round(region * (1 - a) + np.asarray(colour, np.float32) * a).astype(np.uint8)
 
 
+# Edge kind -> (RGB colour, width in strokes, (dash, gap) in strokes or None for a solid line), as the SVG.
+EDGE_DRAWING = {WALL: ((0, 0, 0), 2, None), OPENING: ((0, 0, 0), 1, (6.0, 3.0)),
+                OCCLUSION: ((136, 136, 136), 1, (1.5, 2.5))}
+
+
+def _dashed_line(img: np.ndarray, a: np.ndarray, b: np.ndarray, colour, thick: int, pattern: np.ndarray) -> None:
+    """A dashed segment from ``a`` to ``b`` (fixed-point pixels, ``_SHIFT`` bits), ``pattern`` (dash, gap)
+    in the same units, drawn in place."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    length = float(np.linalg.norm(b - a))
+    period = float(pattern.sum())
+    if length <= 0 or period <= 0:
+        return
+    u = (b - a) / length
+    for s in np.arange(0.0, length, period):
+        p, q = a + u * s, a + u * min(s + float(pattern[0]), length)
+        cv2.line(img, tuple(np.round(p).astype(int)), tuple(np.round(q).astype(int)), colour, max(thick, 1),
+                 cv2.LINE_AA, _SHIFT)
+
+
 def plan_image(plan: FloorPlan, size: int = 1000) -> np.ndarray:
     """Draw the plan: (H, W, 3) uint8 **RGB**, the longer side ``size`` pixels.
 
-    Walls black on a light floor, with their lengths along them outside the room where a label fits
+    Walls black on a light floor, openings dashed and occlusions dotted grey (:mod:`gprcli.layout.edges`),
+    the walls with their lengths along them outside the room where a label fits
     the wall without covering another; each view's layout outline faint in its colour; cameras as dots
     with a heading tick (the view's +Z) and their number (placed to cover no other number or camera); a
     scale bar in metres with the camera-height note; the legend of numbers and file names; an arrow for
@@ -122,7 +144,15 @@ def plan_image(plan: FloorPlan, size: int = 1000) -> np.ndarray:
         if len(q):
             faint = tuple(int(255 - 0.5 * (255 - c)) for c in VIEW_COLOURS[i % len(VIEW_COLOURS)])
             cv2.polylines(img, [px(to_sheet(q * plan.camera_height_m))], True, faint, thick, cv2.LINE_AA, _SHIFT)
-    cv2.polylines(img, [walls], True, (0, 0, 0), 2 * thick, cv2.LINE_AA, _SHIFT)
+    edges = plan_walls(plan)
+    ring = px(to_sheet(edges.start))
+    for kind, (colour, width, pattern) in EDGE_DRAWING.items():
+        for run, closed in edge_runs(np.asarray(edges.kind) == kind):
+            if pattern is None:
+                cv2.polylines(img, [ring[run]], closed, colour, int(width * thick), cv2.LINE_AA, _SHIFT)
+                continue
+            for a, b in zip(ring[run][:-1], ring[run][1:], strict=True):
+                _dashed_line(img, a, b, colour, int(width * thick), np.asarray(pattern) * thick * _ONE)
 
     _draw_wall_lengths(img, plan, sheet, k, origin, 0.75 * font_scale)
 
@@ -178,6 +208,8 @@ def _draw_wall_lengths(img: np.ndarray, plan: FloorPlan, sheet, k: float, origin
     taken: list[Polygon] = []
     frame = Polygon([(0, 0), (img.shape[1], 0), (img.shape[1], img.shape[0]), (0, img.shape[0])])
     for i in np.argsort(-walls.length, kind="stable"):
+        if not walls.is_wall[i]:
+            continue  # an opening or an occlusion has no length to build to
         label = format_length(walls.length[i])
         w, h, base = _text_box(label, scale)
         if w > 0.95 * walls.length[i] * k:

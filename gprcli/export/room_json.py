@@ -11,12 +11,15 @@ File layout (keys in this order; extra keys allowed, these always present)::
      "camera_height_m": 1.6, "camera_height_known": false,
      "polygon": [[X, Z], ...],             # counter-clockwise in (X, Z), not closed, camera heights
      "polygon_m": [[X, Z], ...],           # the same in metres
+     "edge_kinds": ["wall", ...],          # edge i runs from polygon[i] to polygon[i + 1]: "wall" (seen),
+                                           # "opening" or "occlusion" (along a camera ray, not seen)
      "height": 1.56, "height_m": 2.5,      # floor to ceiling
      "area": 7.8, "area_m2": 20.0, "perimeter_m": 18.2,
      "views": [{"name": "a.jpg",
                 "a_from_view": {"rotation_deg": 0.0, "translation": [0.0, 0.0]},  # view0_from_view_i
                 "position_m": [0.0, 0.0],
-                "polygon": [[X, Z], ...]}]}  # that view's own layout, in view 0's frame (camera heights)
+                "polygon": [[X, Z], ...],   # that view's own layout, in view 0's frame (camera heights)
+                "edge_kinds": [...]}]}      # what each edge of it is, as the view saw it
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from gprcli.atomic import write_text
 from gprcli.errors import GeometryError, InputError
 from gprcli.fusion import FloorPlan
 from gprcli.geometry.pose import Pose
+from gprcli.layout.edges import EDGE_KINDS, WALL, outline_edge_kinds
 
 ROOM_FORMAT = "gpr-room/1"
 FRAME_NOTE = (
@@ -41,7 +45,7 @@ FRAME_NOTE = (
     "an unmirrored plan in math orientation (x right, y up) is (x, y) = (X, Z)"
 )
 _REQUIRED_KEYS = (
-    "format", "units", "frame", "camera_height_m", "camera_height_known", "polygon", "polygon_m",
+    "format", "units", "frame", "camera_height_m", "camera_height_known", "polygon", "polygon_m", "edge_kinds",
     "height", "height_m", "area", "area_m2", "perimeter_m", "views",
 )
 
@@ -90,6 +94,31 @@ def _check_views(plan: FloorPlan) -> None:
         raise GeometryError(f"the plan has {n} poses but {len(plan.names)} view names")
     if len(plan.view_polygons) not in (0, n):
         raise GeometryError(f"the plan has {n} poses but {len(plan.view_polygons)} view polygons")
+    if plan.view_edge_kinds:
+        if len(plan.view_edge_kinds) != len(plan.view_polygons):
+            raise GeometryError(f"the plan has {len(plan.view_polygons)} view polygons but "
+                                f"{len(plan.view_edge_kinds)} lists of edge kinds")
+        for i, (q, kinds) in enumerate(zip(plan.view_polygons, plan.view_edge_kinds, strict=True)):
+            if len(kinds) not in (0, len(q)):
+                raise GeometryError(f"view {i} has {len(q)} edges but {len(kinds)} edge kinds")
+            if not set(kinds) <= set(EDGE_KINDS):
+                raise GeometryError(f"view {i} has edge kinds other than {', '.join(EDGE_KINDS)}")
+
+
+def view_edge_kinds(plan: FloorPlan) -> list[tuple[str, ...]]:
+    """Each view's edge kinds, aligned with :func:`view_polygons` (every edge a wall where the plan has none)."""
+    given = plan.view_edge_kinds or [()] * len(plan.poses)
+    return [tuple(kinds) if len(kinds) and len(q) else (WALL,) * len(q)
+            for q, kinds in zip(view_polygons(plan), given, strict=True)]
+
+
+def plan_edge_kinds(plan: FloorPlan) -> tuple[str, ...]:
+    """What each edge of :func:`plan_outline` is, from the views' edges along it
+    (:func:`gprcli.layout.edges.outline_edge_kinds`); every edge a wall where the plan has no views' kinds."""
+    ring = plan_outline(plan)
+    if not plan.view_edge_kinds:
+        return (WALL,) * len(ring)
+    return outline_edge_kinds(ring, view_polygons(plan), view_edge_kinds(plan))
 
 
 def view_polygons(plan: FloorPlan) -> list[np.ndarray]:
@@ -139,13 +168,14 @@ def room_dict(plan: FloorPlan, extra: dict | None = None) -> dict[str, Any]:
     area = abs(signed_area(poly))
     perimeter = float(np.linalg.norm(np.roll(poly, -1, axis=0) - poly, axis=1).sum())
     views = []
-    for name, pose, q in zip(plan.names, plan.poses, view_polygons(plan), strict=True):
+    for name, pose, q, kinds in zip(plan.names, plan.poses, view_polygons(plan), view_edge_kinds(plan), strict=True):
         views.append(
             {
                 "name": str(name),
                 "a_from_view": pose.to_dict(),
                 "position_m": [float(x) * s for x in pose.translation],
                 "polygon": q.tolist(),
+                "edge_kinds": list(kinds),
             }
         )
     doc: dict[str, Any] = {
@@ -156,6 +186,7 @@ def room_dict(plan: FloorPlan, extra: dict | None = None) -> dict[str, Any]:
         "camera_height_known": bool(plan.camera_height_known),
         "polygon": poly.tolist(),
         "polygon_m": (poly * s).tolist(),
+        "edge_kinds": list(plan_edge_kinds(plan)),
         "height": float(plan.height),
         "height_m": float(plan.height_m),
         "area": area,
@@ -218,6 +249,7 @@ def read_room_json(path: str | os.PathLike) -> FloorPlan:
             height=float(doc["height"]),
             poses=[Pose.from_dict(v["a_from_view"]) for v in views],
             view_polygons=[np.asarray(v["polygon"], dtype=np.float64).reshape(-1, 2) for v in views],
+            view_edge_kinds=[tuple(v.get("edge_kinds", ())) for v in views],
             names=[str(v["name"]) for v in views],
             camera_height_m=float(doc["camera_height_m"]),
             camera_height_known=bool(doc["camera_height_known"]),

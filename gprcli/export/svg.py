@@ -4,9 +4,13 @@ SVG's y axis points down, so a floor-plane point (X, Z) of view 0's frame is dra
 ``(x, y) = (X, -Z)`` in metres (:func:`gprcli.geometry.equirect.plan_xy`, then y negated): +X is to the right
 and view 0's forward direction (+Z) is up. The drawing holds
 
-- ``<path id="walls">``: the room outline as one closed path (one ``M``/``L`` vertex per polygon vertex);
+- ``<path id="room">``: the room's floor, filled, its outline as one closed path (one ``M``/``L`` vertex per
+  polygon vertex);
+- ``<path id="walls">``: the edges that are walls the cameras saw, solid (one closed path when every edge is
+  a wall, else a ``M``/``L`` run per stretch of walls); ``<path id="openings">``, dashed, and
+  ``<path id="occlusions">``, dotted grey, the others (:mod:`gprcli.layout.edges`), where there are any;
 - ``<g id="views">``: each view's own layout outline, faint and dashed;
-- ``<g id="wall-lengths">``: one ``<text class="wall-length">`` per wall (:func:`gprcli.export.walls.plan_walls`),
+- ``<g id="wall-lengths">``: one ``<text class="wall-length">`` per wall edge (:func:`gprcli.export.walls.plan_walls`),
   its length such as ``3.42 m``, centred on the wall just outside the room and rotated to run along it,
   never upside down;
 - ``<g id="cameras">``: a dot, a heading tick (the view's +Z) and the view's number (0 for view 0, as in
@@ -35,9 +39,10 @@ from gprcli.export.room_json import (
     signed_area,
     view_polygons,
 )
-from gprcli.export.walls import format_length, plan_walls, reading_angle_deg
+from gprcli.export.walls import edge_runs, format_length, plan_walls, reading_angle_deg
 from gprcli.fusion import FloorPlan
 from gprcli.geometry.equirect import plan_xy, rotate_xz
+from gprcli.layout.edges import OCCLUSION, OPENING, WALL
 
 SVG_NS = "http://www.w3.org/2000/svg"
 # Per-view colours (RGB), shared with the PNG preview.
@@ -237,6 +242,27 @@ def walls_path_d(points: np.ndarray) -> str:
     return "M " + head + "".join(f" L {p}" for p in rest) + " Z"
 
 
+def edges_path_d(points: np.ndarray, chosen: np.ndarray) -> str:
+    """SVG path data of the chosen edges of a closed ring (:func:`gprcli.export.walls.edge_runs`): the
+    closed ring when all are chosen, else one ``M x,y L x,y ...`` per stretch of them; "" if none."""
+    parts = []
+    for run, closed in edge_runs(chosen):
+        if closed:
+            return walls_path_d(points[run])
+        head, *rest = [f"{_fmt(x)},{_fmt(y)}" for x, y in points[run]]
+        parts.append("M " + head + "".join(f" L {p}" for p in rest))
+    return " ".join(parts)
+
+
+# Edge kind -> (stroke colour, width in strokes, dash pattern in strokes or None); path ids by kind.
+EDGE_STYLES = {WALL: ("black", 2.0, None), OPENING: ("black", 1.2, (6.0, 3.0)), OCCLUSION: ("#888888", 1.0, (1.5, 2.5))}
+EDGE_PATH_IDS = {WALL: "walls", OPENING: "openings", OCCLUSION: "occlusions"}
+
+
+def _dashes(pattern: tuple[float, float] | None, sw: float) -> dict[str, str]:
+    return {} if pattern is None else {"stroke-dasharray": " ".join(_fmt(p * sw) for p in pattern)}
+
+
 def _hex(rgb: tuple[int, int, int]) -> str:
     return "#{:02x}{:02x}{:02x}".format(*rgb)
 
@@ -280,15 +306,26 @@ def plan_svg(plan: FloorPlan) -> str:
             })
 
     ET.SubElement(root, "path", {
-        "id": "walls", "d": walls_path_d(to_sheet(poly_m)), "fill": "#f3efe6", "fill-opacity": "0.6",
-        "stroke": "black", "stroke-width": _fmt(2 * sw), "stroke-linejoin": "miter",
+        "id": "room", "d": walls_path_d(to_sheet(poly_m)), "fill": "#f3efe6", "fill-opacity": "0.6",
+        "stroke": "none",
     })
-
     walls = plan_walls(plan)
+    ring = to_sheet(walls.start)
+    kinds = np.asarray(walls.kind)
+    for kind, style in EDGE_STYLES.items():
+        d = edges_path_d(ring, kinds == kind)
+        if d:
+            ET.SubElement(root, "path", {
+                "id": EDGE_PATH_IDS[kind], "class": kind, "d": d, "fill": "none", "stroke-linejoin": "miter",
+                "stroke-width": _fmt(style[1] * sw), **_dashes(style[2], sw), "stroke": style[0],
+            })
+
     lengths = ET.SubElement(root, "g", {"id": "wall-lengths", "fill": "black", "text-anchor": "middle"})
     wall_font = 0.75 * f
-    for i, (mid, d, n, length) in enumerate(zip(walls.midpoint, walls.direction, walls.normal, walls.length,
-                                                strict=True)):
+    for i, (mid, d, n, length, kind) in enumerate(zip(walls.midpoint, walls.direction, walls.normal, walls.length,
+                                                      walls.kind, strict=True)):
+        if kind != WALL:
+            continue  # an opening or an occlusion is not a wall: no length to build to
         label = format_length(length)
         # Shrink the text of a wall too short for it (down to a floor), so neighbours' labels stay apart.
         size = max(min(wall_font, 0.9 * length / (0.6 * len(label))), 0.3 * f)

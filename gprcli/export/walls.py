@@ -1,7 +1,10 @@
-"""The walls of a plan as the exports draw them: one straight segment per edge of the room polygon.
+"""The edges of a plan as the exports draw them: one straight segment per edge of the room polygon, each a
+wall the cameras saw, an opening or an occlusion (:mod:`gprcli.layout.edges`).
 
-Every dimensioned export (SVG and PNG length labels, DXF DIMENSIONs, IFC walls) reads its walls from
-:func:`plan_walls`, so they agree on the count, the lengths and the side that is outside.
+Every dimensioned export (SVG and PNG length labels, DXF DIMENSIONs, IFC walls) reads its edges from
+:func:`plan_walls`, so they agree on the count, the lengths, the kinds and the side that is outside: walls
+are drawn solid, dimensioned and built; the other edges are drawn dashed, on their own layer, and neither
+dimensioned nor built.
 
 Frame: floor-plane (X, Z) of view 0 (:mod:`gprcli.geometry.equirect`), **metres** (camera heights times
 ``plan.camera_height_m``). The ring is counter-clockwise in (X, Z) (:func:`gprcli.export.room_json.plan_outline`),
@@ -16,9 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 from shapely.geometry import Polygon
 
-from gprcli.errors import InputError
-from gprcli.export.room_json import plan_outline, signed_area
+from gprcli.errors import GeometryError, InputError
+from gprcli.export.room_json import plan_edge_kinds, plan_outline, signed_area
 from gprcli.fusion import FloorPlan
+from gprcli.layout.edges import WALL
 
 DEFAULT_WALL_THICKNESS_M = 0.1
 # Consecutive vertices closer than this (metres) are one corner: the wall between them has no length.
@@ -34,9 +38,18 @@ class Walls:
 
     Attributes:
         start: (K, 2) where each wall starts; wall i ends where wall i + 1 starts (the last at ``start[0]``).
+        kind: (K,) what each edge is, ``"wall"``, ``"opening"`` or ``"occlusion"``
+            (:data:`gprcli.layout.edges.EDGE_KINDS`); default every edge a wall.
     """
 
     start: np.ndarray
+    kind: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        if not len(self.kind):
+            object.__setattr__(self, "kind", (WALL,) * len(self.start))
+        if len(self.kind) != len(self.start):
+            raise GeometryError(f"{len(self.start)} walls but {len(self.kind)} edge kinds")
 
     def __len__(self) -> int:
         return len(self.start)
@@ -68,6 +81,11 @@ class Walls:
         return 0.5 * (self.start + self.end)
 
     @property
+    def is_wall(self) -> np.ndarray:
+        """(K,) whether each edge is a wall the cameras saw (drawn solid, dimensioned, built)."""
+        return np.array([k == WALL for k in self.kind], dtype=bool)
+
+    @property
     def angle_deg(self) -> np.ndarray:
         """(K,) direction of each wall, degrees counter-clockwise from +X in (X, Z), in (-180, 180]."""
         d = self.direction
@@ -75,16 +93,39 @@ class Walls:
 
 
 def plan_walls(plan: FloorPlan) -> Walls:
-    """The plan's walls: one per edge of :func:`~gprcli.export.room_json.plan_outline`, in metres.
+    """The plan's edges: one per edge of :func:`~gprcli.export.room_json.plan_outline`, in metres, each with
+    its kind (:func:`~gprcli.export.room_json.plan_edge_kinds`).
 
-    Repeated consecutive vertices are merged first, so no wall has zero length.
+    Repeated consecutive vertices are merged first, so no edge has zero length.
 
     Raises:
         GeometryError, InputError: the plan cannot be exported (see ``plan_outline``).
     """
     ring = plan_outline(plan) * plan.camera_height_m
     step = np.linalg.norm(np.roll(ring, -1, axis=0) - ring, axis=1)
-    return Walls(ring[step > _SAME_POINT_M])
+    keep = step > _SAME_POINT_M  # edge i leaves vertex i: a kept vertex keeps its edge's kind
+    kinds = plan_edge_kinds(plan)
+    return Walls(ring[keep], tuple(k for k, kept in zip(kinds, keep, strict=True) if kept))
+
+
+def edge_runs(chosen: np.ndarray) -> list[tuple[np.ndarray, bool]]:
+    """The stretches of consecutive chosen edges of a closed ring (edge i from vertex i to i + 1), as
+    (vertex indices, closed): the whole ring, closed, when every edge is chosen; else each stretch's
+    vertices in order, open (a stretch of m edges has m + 1 vertices)."""
+    chosen = np.asarray(chosen, dtype=bool)
+    n = len(chosen)
+    if n == 0 or not chosen.any():
+        return []
+    if chosen.all():
+        return [(np.arange(n), True)]
+    runs: list[list[int]] = []
+    start = int(np.flatnonzero(~chosen)[0]) + 1  # begin just after an unchosen edge, so no stretch wraps
+    for k in range(start, start + n):
+        if chosen[k % n]:
+            if not runs or runs[-1][-1] != k:
+                runs.append([k])
+            runs[-1].append(k + 1)
+    return [(np.array(run) % n, False) for run in runs]
 
 
 def format_length(metres: float) -> str:
@@ -163,6 +204,7 @@ __all__ = [
     "DEFAULT_WALL_THICKNESS_M",
     "Walls",
     "check_thickness",
+    "edge_runs",
     "format_length",
     "plan_walls",
     "reading_angle_deg",

@@ -10,6 +10,7 @@ import numpy as np
 from gprcli.errors import InputError
 from gprcli.geometry.equirect import column_centres, depth_to_points
 from gprcli.layout.depth import horizon_depth_from_boundaries
+from gprcli.layout.edges import layout_edge_kinds
 from gprcli.layout.polygon import manhattan_polygon, raw_polygon
 from gprcli.layout.walls import WallConfig, WallFit, fit_walls
 
@@ -43,6 +44,11 @@ class Layout:
     def points(self) -> np.ndarray:
         """(N, 2) per-column boundary points (X, Z)."""
         return depth_to_points(self.depth, self.u)
+
+    @property
+    def edge_kinds(self) -> tuple[str, ...]:
+        """What each edge of :attr:`polygon` is, "wall" or "occlusion" (:func:`~gprcli.layout.edges.layout_edge_kinds`)."""
+        return layout_edge_kinds(self.polygon, self.walls)
 
 
 @dataclass(frozen=True)

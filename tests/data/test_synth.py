@@ -759,3 +759,38 @@ def test_open_plan_header_hangs_along_the_cut() -> None:
         assert line.distance(Point(header.centre)) < 1e-9
         assert abs(abs(float(np.dot(header.axis, np.subtract(cut.coords[-1], cut.coords[0])))) - line.length) < 1e-9
         assert Polygon(header.footprint()).within(footprint.buffer(1e-6))
+
+
+def test_spaces_joined_by_an_opening_are_one_complete_room_seen_through_the_opening() -> None:
+    """As in ZInD: a kitchen and the hallway it opens onto are two partial rooms of one complete room; a
+    view's visible layout runs on through the opening (beyond its own partial room) and every pano of the
+    room has the same complete layout; each partial room's own layout lists the opening."""
+    from shapely.geometry import Polygon as ShapelyPolygon
+
+    from gprcli.data.synth.homes import random_home
+    from gprcli.data.synth.merge import opening_groups
+    from gprcli.data.synth.tours import render_home_tour
+
+    home = random_home(np.random.default_rng([7, 5]))
+    (group,) = [g for g in opening_groups(home) if len(g) > 1]
+    assert [home.kinds[r] for r in group] == ["kitchen", "hallway"]
+    assert all(len(home.rooms[r].cameras) for r in group)
+    data, _ = render_home_tour(7, 5, SIZE)
+    rooms = data["merger"]["floor_01"]
+    joined = [cr for cr in rooms.values() if len(cr) >= 2]
+    assert len(joined) == 1
+    panos = [p for pr in joined[0].values() for p in pr.values()]
+    assert len(panos) == len(home.rooms[group[0]].cameras) + len(home.rooms[group[1]].cameras)
+    assert {p["label"] for p in panos} >= {"hallway"} and len({p["label"] for p in panos}) == 2
+    complete = [ShapelyPolygon(p["layout_complete"]["vertices"]) for p in panos]
+    # One complete room: the same outline in every pano's frame (the same area, every local frame).
+    assert np.ptp([c.area for c in complete]) < 1e-6
+    beyond = []
+    for p in panos:
+        raw, visible = ShapelyPolygon(p["layout_raw"]["vertices"]), ShapelyPolygon(p["layout_visible"]["vertices"])
+        assert len(p["layout_raw"]["openings"]) >= 3  # the opening onto the other partial room
+        beyond.append(visible.difference(raw.buffer(1e-3)).area)
+    assert max(beyond) > 0.5  # some view sees well into the other partial room
+    # Closets stay rooms of their own.
+    closets = [r for r, kind in enumerate(home.kinds) if kind == "closet"]
+    assert all(len(g) == 1 for g in opening_groups(home) if set(g) & set(closets))

@@ -506,7 +506,15 @@ def _on_boundary(poly: np.ndarray, seg: np.ndarray) -> bool:
 
 
 def pano_annotations(
-    room: Room, image_paths: list[str], complete_id: int = 1, first_partial: int = 1, first_pano: int = 1
+    room: Room,
+    image_paths: list[str],
+    complete_id: int = 1,
+    first_partial: int = 1,
+    first_pano: int = 1,
+    items: list[tuple[WallFeature, np.ndarray]] | None = None,
+    internal: list[tuple[WallFeature, np.ndarray]] | None = None,
+    ceilings: list[float] | None = None,
+    labels: list[str] | None = None,
 ) -> dict:
     """The ZInD ``merger`` subtree for this room: {complete_room_01: {partial_room_XX: {pano_N: ...}}}.
 
@@ -515,18 +523,23 @@ def pano_annotations(
         image_paths: per camera, its ``panos/...jpg`` path relative to the tour folder.
         complete_id, first_partial, first_pano: the numbers of this complete room, of its first partial
             room and of its first pano (ZInD numbers them across the whole tour).
+        items: the doors, windows and openings on the complete room's outline with their end points
+            (default :func:`feature_segments`).
+        internal: openings between its partial rooms, inside the complete room: on the partial rooms'
+            own layouts (``layout_raw``), on no other (default: the room's ``cut``, if any).
+        ceilings, labels: per camera, its partial room's height and label (default the room's).
     """
-    items = feature_segments(room)
+    items = feature_segments(room) if items is None else items
+    if internal is None:
+        cut_feature = WallFeature("opening", -1, 0.0, 0.0, 0.0, room.ceiling)
+        internal = [] if room.cut is None else [(cut_feature, room.cut)]
     complete_items = items
     partial_rooms: dict[str, dict] = {}
     for i, (t, yaw) in enumerate(zip(room.cameras, room.yaws_deg, strict=True)):
         k = int(room.camera_partial[i])
         part = room.partials[k]
-        raw_items = [(f, s) for f, s in items if _on_boundary(part, s)]
+        raw_items = [(f, s) for f, s in items + internal if _on_boundary(part, s)]
         raw_openings = _triples([(f, s) for f, s in raw_items if f.kind == "opening"], t, yaw)
-        if room.cut is not None:
-            cut_feature = WallFeature("opening", -1, 0.0, 0.0, 0.0, room.ceiling)
-            raw_openings += _triples([(cut_feature, room.cut)], t, yaw)
         vis = visibility_polygon(room.complete, t)
         mids = np.array([s.mean(axis=0) for _, s in items]).reshape(-1, 2)
         blocked = segments_blocked(t, mids, [room.complete]) if len(items) else np.zeros(0, bool)
@@ -554,9 +567,9 @@ def pano_annotations(
             },
             "is_primary": not any(int(room.camera_partial[j]) == k for j in range(i)),
             "is_ceiling_flat": True,
-            "label": room.label,
+            "label": room.label if labels is None else labels[i],
             "camera_height": 1.0,
-            "ceiling_height": float(room.ceiling),
+            "ceiling_height": float(room.ceiling if ceilings is None else ceilings[i]),
             "floor_number": 1,
             "image_path": image_paths[i],
             "layout_complete": complete,

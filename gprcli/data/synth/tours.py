@@ -29,6 +29,7 @@ import numpy as np
 from gprcli.atomic import write_bytes, write_text
 from gprcli.data.synth.homes import Home, random_home
 from gprcli.data.synth.look import RoomLook, add_home_light, make_look, second_floor
+from gprcli.data.synth.merge import merged_room, opening_groups
 from gprcli.data.synth.render import Portal, render_panorama
 from gprcli.data.synth.rooms import pano_annotations, random_room
 from gprcli.data.synth.textures import leaf_texture
@@ -98,10 +99,11 @@ def render_tour(
 def render_home_tour(
     seed: int, index: int, size: tuple[int, int] = (1024, 512)
 ) -> tuple[dict, dict[str, bytes]]:
-    """One tour of the "homes" world: every space with cameras is a complete room of the tour.
+    """One tour of the "homes" world: every space with cameras, with the spaces joined to it by openings,
+    is a complete room of the tour (:mod:`gprcli.data.synth.merge`).
 
     Open doors and openings are rendered see-through (the space behind them, its walls, floor, ceiling
-    and furniture); each room's annotation is its own polygon, closed across its doorways.
+    and furniture); each view's visible layout runs on through openings and stops at doors, as ZInD's.
     """
     rng = np.random.default_rng([seed, index])
     home = random_home(rng)
@@ -159,23 +161,30 @@ def render_home(
         portals[link.b].append(
             Portal(link.feature_b, home.rooms[link.a], looks[link.a], link.feature_a, jamb, portals[link.a])
         )
-    images: dict[str, bytes] = {}
-    merger: dict = {}
+    # Number the complete rooms (spaces joined by openings are one: merge.py), their partial rooms and panos.
+    groups = [g for g in opening_groups(home) if any(len(home.rooms[r].cameras) for r in g)]
+    paths: dict[int, list[str]] = {}
+    numbers = []  # per group: (complete id, first partial id, first pano id)
     complete_id, partial_id, pano_id = 1, 1, 1
-    for r, (room, look) in enumerate(zip(home.rooms, looks, strict=True)):
-        if len(room.cameras) == 0:
-            continue
-        paths = [
-            f"panos/floor_01_partial_room_{int(k) + partial_id:02d}_pano_{i + pano_id}.jpg"
-            for i, k in enumerate(room.camera_partial)
-        ]
-        for i, path in enumerate(paths):
+    for group in groups:
+        numbers.append((complete_id, partial_id, pano_id))
+        for r in group:
+            room = home.rooms[r]
+            paths[r] = [f"panos/floor_01_partial_room_{int(k) + partial_id:02d}_pano_{i + pano_id}.jpg"
+                        for i, k in enumerate(room.camera_partial)]
+            partial_id += len(room.partials)
+            pano_id += len(room.cameras)
+        complete_id += 1
+    images: dict[str, bytes] = {}
+    for r, (room, look) in enumerate(zip(home.rooms, looks, strict=True)):  # rendered in room order
+        for i, path in enumerate(paths.get(r, [])):
             bgr = render_panorama(room, look, i, size, rng, portals[r])
             images[path] = _encode(bgr, rng, path)
-        merger.update(pano_annotations(room, paths, complete_id, partial_id, pano_id))
-        complete_id += 1
-        partial_id += len(room.partials)
-        pano_id += len(paths)
+    merger: dict = {}
+    for group, (complete_id, partial_id, pano_id) in zip(groups, numbers, strict=True):
+        room, annotation = merged_room(home, group)
+        merger.update(pano_annotations(room, [p for r in group for p in paths[r]], complete_id, partial_id,
+                                       pano_id, **annotation))
     for complete in merger.values():
         for partial in complete.values():
             for pano in partial.values():

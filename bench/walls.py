@@ -16,7 +16,8 @@ annotation's walls (``layout_visible`` less its occlusions, :func:`gprcli.metric
 per view the share of the length marked wall that lies within 0.15 camera heights of an annotated wall
 (``wall prec``), the share of the annotated walls' length found as wall (``wall rec``), and the median
 distance of the plan's real corners (two walls meeting) to the nearest annotated real corner (``corner``,
-camera heights); the summary sums the lengths over views and takes the median over all corners.
+camera heights); the summary sums the lengths over views and takes the median over all corners, for all
+views and per kind of view (:func:`view_kind`: closet, hallway, open plan, single room).
 
 Targets for the default: median vertices at most 2 x the annotated corners, and mean IoU at most 0.01
 below raw's; walls marked 0.9 right, corners 0.10 camera heights off (median).
@@ -34,6 +35,18 @@ import numpy as np
 import torch
 
 MODES = ("raw", "manhattan", "walls")
+KINDS = ("single room", "open plan", "hallway", "closet")
+
+
+def view_kind(pano, partial_rooms: dict[str, set[str]]) -> str:
+    """A view's kind: a closet or a hallway by its ZInD label, else an open plan where its complete room has
+    two or more partial rooms, else a single room."""
+    label = (pano.label or "").lower()
+    if "closet" in label:
+        return "closet"
+    if "hall" in label:
+        return "hallway"
+    return "open plan" if len(partial_rooms[pano.room_key]) > 1 else "single room"
 
 
 def main() -> None:
@@ -57,6 +70,9 @@ def main() -> None:
     configs = {mode: dataclasses.replace(default, polygon=mode) for mode in MODES}
     views = [p for p in load_root(Path(args.data)) if p.is_inside and p.layout_visible is not None]
     views = views[: args.limit]
+    partial_rooms: dict[str, set[str]] = {}
+    for pano in load_root(Path(args.data)):
+        partial_rooms.setdefault(pano.room_key, set()).add(pano.partial_room)
     estimator = Estimator("gprnet", args.weights, default)
     rows = []
     seconds = {mode: 0.0 for mode in MODES}
@@ -66,7 +82,7 @@ def main() -> None:
         prediction = estimator.refined(estimator.predict(image, image), full, full)
         frame = estimator.wall_frame(full)
         direction = None if frame is None else frame.plan_direction
-        row = {"view": pano.key, "corners": len(pano.layout_visible)}
+        row = {"view": pano.key, "corners": len(pano.layout_visible), "kind": view_kind(pano, partial_rooms)}
         for mode, config in configs.items():
             start = time.perf_counter()
             layout = layout_from_boundaries(prediction.ceiling_v[0], prediction.floor_v[0], prediction.u, config,
@@ -116,6 +132,16 @@ def main() -> None:
           f"of an annotated wall (aim 0.9), {share(found, annotated)} of the annotated walls' length is found as "
           f"wall; real corners {np.median(off) if len(off) else float('nan'):.3f} camera heights from the "
           f"annotated ones (median of {len(off)}; aim 0.10)")
+    print(f"\n{'kind of view':12s} {'views':>5s} {'mean IoU':>8s} {'wall prec':>9s} {'wall rec':>8s} {'corner':>7s}")
+    for kind in KINDS:
+        of_kind = [r for r in rows if r["kind"] == kind]
+        if not of_kind:
+            continue
+        on, marked, found, annotated = np.sum([r["wall_lengths"] for r in of_kind], axis=0)
+        off = np.concatenate([r["corners_off"] for r in of_kind])
+        corner = f"{np.median(off):7.3f}" if len(off) else f"{'-':>7s}"
+        iou = np.mean([r[default.polygon][1] for r in of_kind])
+        print(f"{kind:12s} {len(of_kind):5d} {iou:8.3f} {share(on, marked):>9s} {share(found, annotated):>8s} {corner}")
     ratio, ratio_of_medians, mean_iou = summary[default.polygon]
     change = mean_iou - summary["raw"][2]
     print(f"\ndefault ({default.polygon}): median verts/corners {ratio:.2f} (target <= 2: "

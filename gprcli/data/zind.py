@@ -77,6 +77,7 @@ class Panorama:
         translation: (2,) camera centre in ZInD floor coordinates (x, y) (not our frame).
         scale: ``floor_plan_transformation.scale`` (floor units per local unit).
         meters_per_unit: metres per local (camera-height) unit, None when the floor's scale is unknown.
+        label: the room type ZInD gives the pano ("kitchen", "hallway", "closet", ...), None if absent.
     """
 
     tour: str
@@ -101,6 +102,7 @@ class Panorama:
     translation: np.ndarray
     scale: float
     meters_per_unit: float | None
+    label: str | None = None
 
     @property
     def key(self) -> str:
@@ -304,6 +306,7 @@ def _parse_pano(
         layout_visible=layouts["layout_visible"], complete_internal=internal,
         doors=wdo["doors"], windows=wdo["windows"], openings=wdo["openings"],
         rotation_deg=rotation, translation=translation[0], scale=scale, meters_per_unit=meters_per_unit,
+        label=str(record["label"]) if isinstance(record.get("label"), str) else None,
     )
 
 

@@ -125,6 +125,7 @@ def test_sample_loads_every_pano_without_images(sample):
     assert sum(p.image_path is not None for p in sample) == len(on_disk)
     assert {p.image_path.name for p in sample if p.image_path is not None} == on_disk
     assert len(next(p for p in sample if p.pano == "pano_12").complete_internal) == 1
+    assert p15.label == "bonus room" and next(p for p in sample if p.pano == "pano_29").label == "closet"
 
 
 def test_sample_missing_images_are_skipped_with_a_warning(caplog):

@@ -28,8 +28,9 @@ import numpy as np
 WALL, OPENING, OCCLUSION = "wall", "opening", "occlusion"
 EDGE_KINDS = (WALL, OPENING, OCCLUSION)
 # Without a wall fit, an edge this close to the direction of the camera's ray through it is an occlusion:
-# at 10 deg one of the network's 256 columns (1.4 deg) spans a stretch of wall 8 times longer than it
-# would face on, so a wall seen that obliquely is placed no better than the jump beside it.
+# at 10 deg one of the network's 256 columns (1.4 deg) spans a stretch of wall 6 times longer than it
+# would face on (1 / sin 10 deg), so a wall seen that obliquely is placed no better than the jump beside it.
+# A geometric choice, not tuned: the default outline (walls) reads its kinds from the fit instead.
 MAX_GRAZING_DEG = 10.0
 # Samples along each outline edge for the views' vote.
 _SAMPLES = 16

@@ -198,8 +198,9 @@ def aggregate(records: Sequence[PairResult]) -> dict:
 # Walls and corners of one view's plan against its annotation
 # --------------------------------------------------------------------------------------------------
 # An annotated edge (ZInD's layout_visible) within this of the camera's ray is the annotation's occlusion,
-# not a wall: the sample's 16 views have theirs at 0.02 to 1.6 deg, their walls at 3.9 deg and more but
-# for a closet wall the camera stands against (1.9 deg), which it does not see either.
+# not a wall. Of the 16 annotated sample views' edges (layout.edges.grazing_deg), those along a ray lie
+# within 1.6 deg of it and the walls from 3.9 deg up; the one edge between is the wall of pano_26's closet
+# that its camera stands against (1.9 deg), which it does not see either.
 ANNOTATED_OCCLUSION_DEG = 2.0
 # A wall within this of an annotated wall (camera heights) is where the annotation has one.
 WALL_TOLERANCE = 0.15

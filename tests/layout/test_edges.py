@@ -117,3 +117,29 @@ def test_convention_edge_i_runs_from_vertex_i_to_the_next():
     assert outline_edge_kinds(rolled, [ring], [kinds]) == (WALL, OPENING, WALL, WALL)
     camera = np.array([1.0, 0.5])
     assert math.isclose(grazing_deg(ring, camera)[0], math.degrees(math.atan2(0.5, 1.0)))  # (0,0)->(4,0)
+
+
+def test_rendered_homes_exact_boundaries_give_walls_on_the_annotated_walls(tmp_path):
+    """Two homes of the synthetic world (rooms behind doors and openings, occluded corners): each view's
+    annotated visible layout made into exact boundaries, through the wall fit; what it marks wall lies on
+    the annotation's walls, and it finds them, the occlusions along the camera's rays left out of both."""
+    from gprcli.data.synth import synthesize
+    from gprcli.data.targets import view_boundaries
+    from gprcli.data.zind import load_root
+    from gprcli.geometry.equirect import column_centres
+    from gprcli.metrics import annotated_edge_kinds, wall_agreement
+
+    synthesize(tmp_path, tours=2, seed=7, size=(256, 128), world="homes")
+    u = column_centres(256)
+    totals, with_occlusions = np.zeros(4), 0
+    for pano in load_root(tmp_path):
+        if pano.layout_visible is None:
+            continue
+        ceiling_v, floor_v, _ = view_boundaries(pano.layout_visible, pano.ceiling_height, u, [])
+        layout = layout_from_boundaries(ceiling_v, floor_v, u)
+        with_occlusions += OCCLUSION in layout.edge_kinds
+        totals += wall_agreement(layout.polygon, layout.edge_kinds, pano.layout_visible,
+                                 annotated_edge_kinds(pano.layout_visible))
+    on, marked, found, annotated = totals
+    assert with_occlusions >= 3
+    assert on / marked > 0.95 and found / annotated > 0.9  # 0.976 and 0.929 when written

@@ -146,11 +146,14 @@ def eval_command(
     ),
     report: Path | None = typer.Option(None, help="Write the aggregate figures as JSON here."),
     csv_path: Path | None = typer.Option(None, "--csv", help="Write per-pair results as CSV here."),
+    min_confidence: float | None = MIN_CONFIDENCE_OPTION,
 ) -> None:
-    """Score a registration method on ZInD pairs (R/T-mAA, errors, 2D/3D IoU, delta_1)."""
+    """Score a registration method on ZInD pairs (R/T-mAA, errors, 2D/3D IoU, delta_1), and how many pairs
+    it answers and how many answers are right at each confidence threshold from ``--min-confidence`` up."""
     from gprcli.data.zind import find_pairs, load_root
     from gprcli.evaluate import evaluate, json_safe, write_csv
-    from gprcli.metrics import aggregate
+    from gprcli.metrics import aggregate, answering
+    from gprcli.registration.verifier import VerifierConfig
 
     try:
         if method != "oracle" and not require_images:
@@ -165,9 +168,13 @@ def eval_command(
             raise InputError(f"{zind}: no pairs to evaluate ({len(panos)} usable panoramas)")
         console.print(f"{found} pairs found in {len(panos)} panoramas; evaluating {len(pairs)} with {method}")
         with progress_bar(f"eval {method}", len(pairs)) as advance:
+            verifier = VerifierConfig() if min_confidence is None else VerifierConfig(min_confidence=min_confidence)
             results = evaluate(pairs, method, weights, columns, _layout_config(layout), progress=advance,
-                               refine=refine)
+                               refine=refine, verifier_config=verifier)
         summary = aggregate(results)
+        lowest = verifier.min_confidence if method in ("auto", "sift") else 0.0
+        summary["answering"] = {f"{t:.2f}": dict(zip(("answered", "right"), answering(results, t), strict=True))
+                                for t in sorted({lowest, *(x / 10 for x in range(5, 10))}) if t >= lowest}
         summary.update(method=method, root=str(zind), split=split, pairs_found=found, layout=layout,
                        refine=refine)
         skipped = found - len(pairs)
@@ -192,6 +199,14 @@ def _print_summary(summary: dict, results, skipped: int) -> None:
     if skipped:
         table.add_row("not evaluated (--limit)", str(skipped))
     Console().print(table)
+    answers = Table(title="answered and right (rotation and direction within 10 deg) by confidence", show_header=True)
+    for name in ("min confidence", "answered", "right", "right share"):
+        answers.add_column(name, justify="right")
+    pairs = summary["pairs"]
+    for threshold, row in summary["answering"].items():
+        share = f"{row['right'] / row['answered']:.3f}" if row["answered"] else "-"
+        answers.add_row(threshold, f"{row['answered']} of {pairs}", str(row["right"]), share)
+    Console().print(answers)
     reasons = collections.Counter(r.reason for r in results if r.failed)
     for reason, count in reasons.most_common(5):
         console.print(f"  failed x{count}: {reason}", highlight=False)

@@ -38,6 +38,7 @@ from gprcli.metrics import (
 )
 from gprcli.pipeline import read_inputs
 from gprcli.registration import RansacConfig
+from gprcli.registration.verifier import VerifierConfig
 
 log = logging.getLogger(__name__)
 
@@ -84,6 +85,7 @@ def score_pair(pair: Pair, estimate: PairEstimate, seconds: float) -> PairResult
         iou2d_complete=iou2d(plan.polygon, complete),
         iou3d_complete=iou3d(plan.polygon, plan.height, complete, gt_height),
         seconds=seconds,
+        confidence=float(reg.confidence),
     )
 
 
@@ -97,6 +99,7 @@ def evaluate(
     progress: Callable[[int], None] | None = None,
     estimator: Estimator | None = None,
     refine: bool = True,
+    verifier_config: VerifierConfig = VerifierConfig(),
 ) -> list[PairResult]:
     """Run ``method`` on every pair and score it.
 
@@ -108,6 +111,8 @@ def evaluate(
         estimator: reuse an already loaded estimator (e.g. a model being trained).
         refine: the estimator's image refinement (:class:`~gprcli.estimate.Estimator`); ignored
             with ``estimator``.
+        verifier_config: the verifier's settings (``auto``, ``sift``), its ``min_confidence`` above all;
+            ignored with ``estimator``.
     Returns:
         One :class:`PairResult` per pair; a pair whose estimate raised a domain error counts as failed
         with the error as its reason.
@@ -116,7 +121,8 @@ def evaluate(
         raise InputError(f"unknown method {method!r}; choose one of {', '.join(EVAL_METHODS)}")
     if method != "oracle":
         if estimator is None:
-            estimator = Estimator(method, weights, layout_config, ransac_config, refine=refine)
+            estimator = Estimator(method, weights, layout_config, ransac_config, refine=refine,
+                                  verifier_config=verifier_config)
         estimator.model  # noqa: B018 - load the weights now: a missing file is one error, not one per pair
     results = []
     for pair in pairs:

@@ -128,6 +128,7 @@ class PairResult:
         iou2d_complete, iou3d_complete: layout vs ``layout_complete``.
         seconds: wall time spent on the pair.
         reason: why the pair failed, if it did.
+        confidence: the registration's confidence where it gave a pose (what ``--min-confidence`` compares).
     """
 
     key: str
@@ -143,6 +144,7 @@ class PairResult:
     iou3d_complete: float | None = None
     seconds: float = 0.0
     reason: str | None = None
+    confidence: float | None = None
 
 
 AGGREGATE_KEYS = (
@@ -156,6 +158,19 @@ _LAYOUT_FIELDS = ("iou2d_visible", "iou3d_visible", "delta1", "iou2d_complete", 
 def _median(values: Sequence[float | None]) -> float:
     v = np.array([x for x in values if x is not None and math.isfinite(x)], dtype=np.float64)
     return float(np.median(v)) if len(v) else math.nan
+
+
+# An answer is right when its rotation and its translation's direction are both within this (degrees).
+RIGHT_DEG = 10.0
+
+
+def answering(records: Sequence[PairResult], min_confidence: float = 0.0) -> tuple[int, int]:
+    """(pairs answered, answers right) with the answers under ``min_confidence`` taken as refusals: an
+    answer is right when its rotation and translation direction are within :data:`RIGHT_DEG`."""
+    answered = [r for r in records if not r.failed and (r.confidence or 0.0) >= min_confidence]
+    right = [r for r in answered if r.rot_err_deg is not None and r.trans_err_deg is not None
+             and r.rot_err_deg < RIGHT_DEG and r.trans_err_deg < RIGHT_DEG]
+    return len(answered), len(right)
 
 
 def aggregate(records: Sequence[PairResult]) -> dict:

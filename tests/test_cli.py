@@ -326,6 +326,12 @@ def test_eval_oracle_on_a_synthetic_tour(synth_tour, tmp_path):
     assert result.exit_code == 0, result.output
     summary = json.loads(report.read_text())
     assert summary["pairs"] >= 1 and summary["R_mAA@5"] >= 0.99
+    # The oracle answers every pair, and right; the table runs from no threshold up.
+    answering = summary["answering"]
+    assert list(answering)[0] == "0.00" and "0.50" in answering and "0.90" in answering
+    assert answering["0.00"] == {"answered": summary["pairs"], "right": summary["pairs"]}
+    assert all(row["right"] <= row["answered"] for row in answering.values())
+    assert "answered and right" in result.output
 
 
 def test_synth_writes_tours(tmp_path):

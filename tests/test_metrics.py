@@ -153,3 +153,17 @@ def test_corner_errors_skip_the_ends_of_occlusions():
     np.testing.assert_allclose(real_corners(plan, kinds), plan[[0, 1]])
     np.testing.assert_allclose(corner_errors(plan, kinds, gt, ("wall",) * 4), [0.1, 0.0])
     assert len(corner_errors(plan, ("occlusion",) * 4, gt, ("wall",) * 4)) == 0
+
+
+def test_answering_counts_answers_over_the_threshold_and_right_ones_within_ten_degrees():
+    from gprcli.metrics import PairResult, answering
+
+    results = [
+        PairResult("a", rot_err_deg=1.0, trans_err_deg=2.0, confidence=0.9),
+        PairResult("b", rot_err_deg=1.0, trans_err_deg=12.0, confidence=0.7),  # direction off: wrong
+        PairResult("c", rot_err_deg=90.0, trans_err_deg=1.0, confidence=0.55),  # rotation off: wrong
+        PairResult("d", failed=True, reason="undecided"),
+    ]
+    assert answering(results) == (3, 1)
+    assert answering(results, 0.6) == (2, 1)
+    assert answering(results, 0.95) == (0, 0)

@@ -153,7 +153,6 @@ def eval_command(
     from gprcli.data.zind import find_pairs, load_root
     from gprcli.evaluate import evaluate, json_safe, write_csv
     from gprcli.metrics import aggregate, answering
-    from gprcli.registration.verifier import VerifierConfig
 
     try:
         if method != "oracle" and not require_images:
@@ -167,8 +166,8 @@ def eval_command(
         if not pairs:
             raise InputError(f"{zind}: no pairs to evaluate ({len(panos)} usable panoramas)")
         console.print(f"{found} pairs found in {len(panos)} panoramas; evaluating {len(pairs)} with {method}")
+        verifier = _verifier_config(min_confidence)
         with progress_bar(f"eval {method}", len(pairs)) as advance:
-            verifier = VerifierConfig() if min_confidence is None else VerifierConfig(min_confidence=min_confidence)
             results = evaluate(pairs, method, weights, columns, _layout_config(layout), progress=advance,
                                refine=refine, verifier_config=verifier)
         summary = aggregate(results)
@@ -345,13 +344,19 @@ EXIT_INPUT = 2
 EXIT_FAILED = 3
 
 
+def _verifier_config(min_confidence: float | None):
+    """The verifier's settings with ``--min-confidence`` where given, else its calibrated default."""
+    from gprcli.registration.verifier import VerifierConfig
+
+    return VerifierConfig() if min_confidence is None else VerifierConfig(min_confidence=min_confidence)
+
+
 def _estimator(method: str, weights: Path | None, layout: str, refine: bool = True,
                min_confidence: float | None = None):
     from gprcli.estimate import Estimator
-    from gprcli.registration.verifier import VerifierConfig
 
-    verifier = VerifierConfig() if min_confidence is None else VerifierConfig(min_confidence=min_confidence)
-    return Estimator(method, weights, _layout_config(layout), refine=refine, verifier_config=verifier)
+    return Estimator(method, weights, _layout_config(layout), refine=refine,
+                     verifier_config=_verifier_config(min_confidence))
 
 
 @app.command("register")

@@ -129,8 +129,8 @@ def refine_with_images(
     1. The rotation is snapped to the two views' wall directions and the translation refit to the
        layouts (:func:`gprcli.registration.snap.snap_registration`).
     2. If it was snapped, the translation's direction is re-estimated from SIFT matches with the rotation
-       held (:func:`gprcli.registration.sift.direction_given_rotation`), its length kept. ``extra["sift_direction"]``
-       records the inliers and the change.
+       held (:func:`gprcli.registration.sift.direction_given_rotation`), its length kept.
+       ``extra["sift_direction"]`` records the inliers and the change.
 
     ``matches``: the pair's SIFT matches if already computed. Returns the registration and the SIFT matches
     (None if step 2 did not run and none were given), which the ``sift`` and ``auto`` methods reuse.

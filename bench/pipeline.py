@@ -66,8 +66,11 @@ def main() -> None:
     rows.append(("decode + resize both images", t))
     t, frames = timed(lambda: (estimator.wall_frame(fa), estimator.wall_frame(fb)), args.repeat)
     rows.append(("wall directions (both images)", t))
+    t, pred = timed(lambda: (estimator.forget_views(), estimator.predict(ia, ib))[1], args.repeat)
+    rows.append(("network forward, new views", t))
     t, pred = timed(lambda: estimator.predict(ia, ib), args.repeat)
-    rows.append(("network forward", t))
+    rows.append(("network forward, views seen before", t))
+    only["network forward, views seen before"] = "a view's later pairs"
     t, pred = timed(lambda: refine_boundaries(pred, fa, fb), args.repeat)
     rows.append(("boundaries on image edges", t))
     t, (la, lb) = timed(lambda: layouts_from_prediction(pred, estimator.layout_config, frames), args.repeat)

@@ -152,7 +152,7 @@ def eval_command(
     it answers and how many answers are right at each confidence threshold from ``--min-confidence`` up."""
     from gprcli.data.zind import find_pairs, load_root
     from gprcli.evaluate import evaluate, json_safe, write_csv
-    from gprcli.metrics import aggregate, answering
+    from gprcli.metrics import aggregate, answering_by_kind
 
     try:
         if method != "oracle" and not require_images:
@@ -172,8 +172,8 @@ def eval_command(
                                refine=refine, verifier_config=verifier)
         summary = aggregate(results)
         lowest = verifier.min_confidence if method in ("auto", "sift") else 0.0
-        summary["answering"] = {f"{t:.2f}": dict(zip(("answered", "right"), answering(results, t), strict=True))
-                                for t in sorted({lowest, *(x / 10 for x in range(5, 10))}) if t >= lowest}
+        thresholds = [t for t in sorted({lowest, *(x / 10 for x in range(5, 10))}) if t >= lowest]
+        summary["answering"] = answering_by_kind(results, thresholds)
         summary.update(method=method, root=str(zind), split=split, pairs_found=found, layout=layout,
                        refine=refine)
         skipped = found - len(pairs)
@@ -199,12 +199,13 @@ def _print_summary(summary: dict, results, skipped: int) -> None:
         table.add_row("not evaluated (--limit)", str(skipped))
     Console().print(table)
     answers = Table(title="answered and right (rotation and direction within 10 deg) by confidence", show_header=True)
-    for name in ("min confidence", "answered", "right", "right share"):
+    for name in ("min confidence", "pairs", "answered", "right", "right share"):
         answers.add_column(name, justify="right")
-    pairs = summary["pairs"]
-    for threshold, row in summary["answering"].items():
-        share = f"{row['right'] / row['answered']:.3f}" if row["answered"] else "-"
-        answers.add_row(threshold, f"{row['answered']} of {pairs}", str(row["right"]), share)
+    for threshold, kinds in summary["answering"].items():
+        for kind, row in kinds.items():
+            share = f"{row['right'] / row['answered']:.3f}" if row["answered"] else "-"
+            answers.add_row(threshold if kind == "all" else "", f"{row['pairs']} {kind}", str(row["answered"]),
+                            str(row["right"]), share)
     Console().print(answers)
     reasons = collections.Counter(r.reason for r in results if r.failed)
     for reason, count in reasons.most_common(5):
@@ -445,6 +446,10 @@ def reconstruct_command(
         help="Where some panoramas cannot be registered, build the plan from those that can (the first and "
              "at least one other) and name the others, instead of failing.",
     ),
+    all_pairs: bool = typer.Option(
+        False, "--all-pairs",
+        help="Register every pair of panoramas, not only the likeliest until every view is placed.",
+    ),
 ) -> None:
     """Register every panorama to the first, fuse the layouts and write mesh, SVG, DXF and JSON (and IFC)."""
     from gprcli.export import check_formats, side_file_path, write_all
@@ -460,7 +465,8 @@ def reconstruct_command(
                        *(side_file_path(o, output, suffix) for suffix, o in sides.items()))
         estimator = _estimator(method, weights, layout, refine, min_confidence)
         with progress_bar("registering pairs", len(images) * (len(images) - 1) // 2) as advance:
-            result = reconstruct_files(images, estimator, camera_height, progress=advance, partial=partial)
+            result = reconstruct_files(images, estimator, camera_height, progress=advance, partial=partial,
+                                       pairs="all" if all_pairs else "ranked")
         view_names = [p.name for p in images]
         if result.unregistered:
             names = ", ".join(str(images[i]) for i in result.unregistered)

@@ -18,10 +18,12 @@ The :class:`Estimator` holds a method and its network. Methods that register a p
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import logging
 import math
 import os
 import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -50,6 +52,8 @@ METHODS = ("gprnet", "sift", "auto")
 # Narrower images are not refined: their wall directions are too coarse to snap to (4 deg off on a
 # 256-wide pair), and a 1-pixel edge there is 4 pixels of the 1024-wide images the refinement was tuned on.
 REFINE_MIN_WIDTH = 512
+# Views whose backbone maps an Estimator keeps (160 KB each at 512 x 256).
+KEEP_VIEWS = 64
 
 
 def _refine_sift():
@@ -187,6 +191,7 @@ class Estimator:
         self.verifier_config = verifier_config
         self.appearance = AppearanceCue(verifier_config.appearance)
         self._loader: threading.Thread | None = None
+        self._maps: OrderedDict[bytes, object] = OrderedDict()
         if model is not None:
             self.__dict__["model"] = model  # an in-memory network (e.g. during training)
 
@@ -228,6 +233,23 @@ class Estimator:
         model, config, _ = load_checkpoint(self.weights)
         return model
 
+    @cached_property
+    def detector(self):
+        """The W/D/O detector over this network's backbone (:mod:`gprcli.wdo`), for the structure cue."""
+        from gprcli.wdo.model import DEFAULT_WDO_WEIGHTS, load_wdo
+
+        return load_wdo(DEFAULT_WDO_WEIGHTS)[0]
+
+    def predict_and_detect(self, image_a: np.ndarray, image_b: np.ndarray) -> tuple[Prediction, list[list]]:
+        """The network's prediction and each view's doors, windows and openings
+        (:class:`gprcli.wdo.detect.Segment`), from one backbone pass."""
+        from gprcli.model.gprnet import predict_with_taps
+        from gprcli.wdo.detect import detect_maps
+        from gprcli.wdo.model import TAPS
+
+        prediction, maps = predict_with_taps(self.model, image_a, image_b, TAPS)
+        return prediction, detect_maps(self.detector, maps)
+
     @property
     def input_size(self) -> tuple[int, int]:
         config = self.model.config
@@ -238,9 +260,31 @@ class Estimator:
         return read_panorama(path, self.input_size)
 
     def predict(self, image_a: np.ndarray, image_b: np.ndarray) -> Prediction:
-        from gprcli.model.gprnet import predict
+        """The network's prediction for a pair; each view's backbone map is computed once and kept
+        (:meth:`view_maps`), so a view in many pairs (``gpr reconstruct``, ``gpr eval``) pays for it once."""
+        from gprcli.model.gprnet import predict_from_maps
 
-        return predict(self.model, image_a, image_b)
+        return predict_from_maps(self.model, self.view_maps(image_a), self.view_maps(image_b))
+
+    def forget_views(self) -> None:
+        """Drop the kept backbone maps (:meth:`view_maps`): the next pair pays for its views again."""
+        self._maps.clear()
+
+    def view_maps(self, image: np.ndarray):
+        """A view's backbone map (:func:`gprcli.model.gprnet.backbone_maps`), from the last
+        ``KEEP_VIEWS`` views' maps where it is one of them (by its pixels)."""
+        from gprcli.model.gprnet import backbone_maps
+
+        key = hashlib.blake2b(np.ascontiguousarray(image).tobytes(), digest_size=16).digest()
+        key += repr(image.shape).encode()
+        if key in self._maps:
+            self._maps.move_to_end(key)
+            return self._maps[key]
+        maps = backbone_maps(self.model, image)
+        self._maps[key] = maps
+        while len(self._maps) > KEEP_VIEWS:
+            self._maps.popitem(last=False)
+        return maps
 
     def refined(self, prediction: Prediction, full_a: np.ndarray, full_b: np.ndarray) -> Prediction:
         """The prediction with its boundaries refined on ``full_a``/``full_b`` when refining and both
@@ -279,7 +323,11 @@ class Estimator:
         wall_frames = frames
         if any(f is None for f in frames):
             frames = None
-        raw = self.predict(image_a, image_b)
+        structure = self.method != "gprnet" and self.verifier_config.structure_weight > 0
+        if structure:
+            raw, found = self.predict_and_detect(image_a, image_b)
+        else:
+            raw = self.predict(image_a, image_b)
         network = estimate_refined(raw, self.refined(raw, full_a, full_b), self.layout_config,
                                    self.ransac_config, frames)
         prediction = network.prediction
@@ -307,7 +355,12 @@ class Estimator:
         if self.method == "sift":  # images only: the network gives the layouts (the length), not the pose
             config = dataclasses.replace(config, agreement_weight=0.0, consistent_agreement_weight=0.0,
                                          network_translation=False)
+        marks = None
+        if structure:
+            from gprcli.registration.structure import landmarks
+
+            marks = (landmarks(found[0], config.structure), landmarks(found[1], config.structure))
         registration = verify(layout_a, layout_b, prediction, wall_frames, matches, proposals, config,
                               self.ransac_config, self.method, vote,
-                              lambda: self.appearance.similarity(full_a, full_b))
+                              lambda: self.appearance.similarity(full_a, full_b), marks)
         return PairEstimate(layout_a, layout_b, prediction, registration)

@@ -56,7 +56,8 @@ def score_pair(pair: Pair, estimate: PairEstimate, seconds: float) -> PairResult
     """Per-pair metrics of one estimate against the pair's ground truth."""
     reg = estimate.registration
     if not reg.ok:
-        return PairResult(key=pair.key, failed=True, seconds=seconds, reason=reg.reason)
+        return PairResult(key=pair.key, failed=True, seconds=seconds, reason=reg.reason,
+                          same_partial_room=pair.same_partial_room)
     gt = pair.a_from_b
     pred = reg.a_from_b
     scale_known = reg.extra.get("translation_scale_known", True)
@@ -86,6 +87,7 @@ def score_pair(pair: Pair, estimate: PairEstimate, seconds: float) -> PairResult
         iou3d_complete=iou3d(plan.polygon, plan.height, complete, gt_height),
         seconds=seconds,
         confidence=float(reg.confidence),
+        same_partial_room=pair.same_partial_room,
     )
 
 
@@ -142,7 +144,8 @@ def evaluate(
             results.append(score_pair(pair, estimate, seconds))
         except GprError as err:
             log.warning("%s: %s", pair.key, err)
-            results.append(PairResult(key=pair.key, failed=True, seconds=time.perf_counter() - start, reason=str(err)))
+            results.append(PairResult(key=pair.key, failed=True, seconds=time.perf_counter() - start, reason=str(err),
+                                      same_partial_room=pair.same_partial_room))
         if progress is not None:
             progress(1)
     return results

@@ -129,6 +129,8 @@ class PairResult:
         seconds: wall time spent on the pair.
         reason: why the pair failed, if it did.
         confidence: the registration's confidence where it gave a pose (what ``--min-confidence`` compares).
+        same_partial_room: the two views stand in one partial room (else across partial rooms of one
+            complete room: an open plan's kitchen and living area, a hallway and the room it opens onto).
     """
 
     key: str
@@ -145,6 +147,7 @@ class PairResult:
     seconds: float = 0.0
     reason: str | None = None
     confidence: float | None = None
+    same_partial_room: bool | None = None
 
 
 AGGREGATE_KEYS = (
@@ -171,6 +174,21 @@ def answering(records: Sequence[PairResult], min_confidence: float = 0.0) -> tup
     right = [r for r in answered if r.rot_err_deg is not None and r.trans_err_deg is not None
              and r.rot_err_deg < RIGHT_DEG and r.trans_err_deg < RIGHT_DEG]
     return len(answered), len(right)
+
+
+# The kinds of pair that :func:`answering_by_kind` counts apart.
+PAIR_KINDS = ("same partial room", "across partial rooms")
+
+
+def answering_by_kind(records: Sequence[PairResult], thresholds: Sequence[float]) -> dict:
+    """{threshold as "0.50": {kind: {"pairs", "answered", "right"}}} for "all" and each of :data:`PAIR_KINDS`
+    (:func:`answering`)."""
+    groups = {"all": list(records),
+              PAIR_KINDS[0]: [r for r in records if r.same_partial_room is True],
+              PAIR_KINDS[1]: [r for r in records if r.same_partial_room is False]}
+    return {f"{t:.2f}": {kind: dict(zip(("pairs", "answered", "right"), (len(rs), *answering(rs, t)), strict=True))
+                         for kind, rs in groups.items() if rs}
+            for t in thresholds}
 
 
 def aggregate(records: Sequence[PairResult]) -> dict:
@@ -287,3 +305,102 @@ def corner_errors(ring: np.ndarray, kinds: Sequence[str], gt: np.ndarray, gt_kin
     if len(mine) == 0 or len(theirs) == 0:
         return np.zeros(0)
     return np.linalg.norm(mine[:, None, :] - theirs[None, :, :], axis=2).min(axis=1)
+
+
+# --------------------------------------------------------------------------------------------------
+# Doors, windows and openings (gprcli.wdo)
+# --------------------------------------------------------------------------------------------------
+# A detected door, window or opening matches an annotated one of its kind where their column extents
+# overlap by at least this IoU (the PASCAL VOC box rule, on the panorama's columns).
+WDO_MATCH_IOU = 0.5
+
+
+def arc_iou(a: tuple[float, float], b: tuple[float, float]) -> float:
+    """IoU of two arcs of the panorama, each (start u, width), cyclic."""
+    shift = (b[0] - a[0]) % 1.0
+    inter = 0.0
+    for offset in (shift - 1.0, shift):  # b placed before and after a's start
+        inter += max(0.0, min(a[1], offset + b[1]) - max(0.0, offset))
+    union = a[1] + b[1] - inter
+    return inter / union if union > 0 else 0.0
+
+
+def wdo_matches(found: Sequence, seen: dict[str, np.ndarray], min_iou: float = WDO_MATCH_IOU
+                ) -> list[tuple[int, str, int]]:
+    """Match one view's detected segments (``kind``, ``start``, ``width``, ``score``:
+    :class:`gprcli.wdo.detect.Segment`) to its annotated ones (:attr:`gprcli.data.zind.Panorama.seen`):
+    greedy by score, each annotation used once, same kind, arc IoU >= ``min_iou``.
+
+    Returns:
+        (index into ``found``, kind, index into ``seen[kind]``) per match.
+    """
+    from gprcli.wdo.targets import segment_arc
+
+    arcs = {kind: [segment_arc(s) for s in segs] for kind, segs in seen.items()}
+    used: set[tuple[str, int]] = set()
+    out = []
+    for i in sorted(range(len(found)), key=lambda i: -found[i].score):
+        seg = found[i]
+        best, best_iou = None, min_iou
+        for j, arc in enumerate(arcs.get(seg.kind, [])):
+            iou = arc_iou((seg.start, seg.width), arc)
+            if (seg.kind, j) not in used and iou >= best_iou:
+                best, best_iou = j, iou
+        if best is not None:
+            used.add((seg.kind, best))
+            out.append((i, seg.kind, best))
+    return out
+
+
+def wdo_scores(found: Sequence[Sequence], seen: Sequence[dict[str, np.ndarray]],
+               min_iou: float = WDO_MATCH_IOU) -> dict:
+    """Precision, recall and F1 of detected doors, windows and openings over views (lists per view), all
+    kinds together and per kind (``{kind}_precision``, ...), with the counts."""
+    from gprcli.wdo.targets import CLASSES
+
+    kinds = CLASSES[1:]
+    n_found = dict.fromkeys(kinds, 0)
+    n_seen = dict.fromkeys(kinds, 0)
+    n_match = dict.fromkeys(kinds, 0)
+    for f, s in zip(found, seen, strict=True):
+        for seg in f:
+            n_found[seg.kind] += 1
+        for kind in kinds:
+            n_seen[kind] += len(s.get(kind, ()))
+        for _, kind, _ in wdo_matches(f, s, min_iou):
+            n_match[kind] += 1
+
+    def prf(m: int, nf: int, ns: int) -> tuple[float, float, float]:
+        p = m / nf if nf else 0.0
+        r = m / ns if ns else 0.0
+        return p, r, (2 * p * r / (p + r) if p + r else 0.0)
+
+    p, r, f1 = prf(sum(n_match.values()), sum(n_found.values()), sum(n_seen.values()))
+    out = {"precision": p, "recall": r, "f1": f1, "found": sum(n_found.values()), "seen": sum(n_seen.values()),
+           "matched": sum(n_match.values())}
+    for kind in kinds:
+        kp, kr, kf = prf(n_match[kind], n_found[kind], n_seen[kind])
+        out.update({f"{kind}_precision": kp, f"{kind}_recall": kr, f"{kind}_f1": kf,
+                    f"{kind}_found": n_found[kind], f"{kind}_seen": n_seen[kind]})
+    return out
+
+
+def end_point_errors(found: Sequence[Sequence], panos: Sequence, kinds: Sequence[str] = ("door", "window")
+                     ) -> np.ndarray:
+    """The distance (camera heights) of each end point of the detected segments that match an annotated one
+    (:func:`wdo_matches`) and carry their own end points (``points``) to the annotated end, over views;
+    ``panos``: each view's :class:`~gprcli.data.zind.Panorama` (its ``seen``)."""
+    from gprcli.wdo.targets import ordered_ends
+
+    out = []
+    for segments, pano in zip(found, panos, strict=True):
+        for i, kind, j in wdo_matches(segments, pano.seen):
+            if kind in kinds and segments[i].points is not None:
+                out += list(np.linalg.norm(segments[i].points - ordered_ends(pano.seen[kind][j]), axis=1))
+    return np.asarray(out, dtype=np.float64)
+
+
+def end_point_error(found: Sequence[Sequence], panos: Sequence) -> float:
+    """The median of :func:`end_point_errors` (NaN where none)."""
+    errors = end_point_errors(found, panos)
+    return float(np.median(errors)) if len(errors) else math.nan

@@ -1,5 +1,5 @@
-"""Many views of one room: every pair registered, the poses chained along the most confident
-registrations, the layouts fused into one plan."""
+"""Many views of one room: pairs registered, the likeliest first, the poses chained along the most
+confident registrations, the layouts fused into one plan."""
 
 from __future__ import annotations
 
@@ -15,6 +15,17 @@ from gprcli.geometry.pose import Pose
 from gprcli.image import same_image
 from gprcli.layout import Layout, layout_from_boundaries
 from gprcli.registration import Registration
+
+ALL_PAIRS, RANKED_PAIRS = "all", "ranked"
+PAIR_ORDERS = (ALL_PAIRS, RANKED_PAIRS)
+# With ranked pairs, registration stops once every view is joined to view 0 through registrations at least
+# this confident and is in at least MIN_REGISTERED registered pairs (its layout is the median over them;
+# the others check the first). On the shared sample's six views of one open plan
+# (`python bench/multiview.py --data ../shared/zind_sample --pairs ranked|all`) 3 registers 13 of the 15
+# pairs, places all six views with the same rotations and gives the same plan as every pair (IoU with the
+# complete room 0.750 against 0.749); 2 registers 10 and the plan drops to 0.714.
+CONFIDENT = 0.9
+MIN_REGISTERED = 3
 
 
 @dataclass(frozen=True)
@@ -42,13 +53,17 @@ def reconstruct(
     progress=None,
     frames: list | None = None,
     partial: bool = False,
+    pairs: str = RANKED_PAIRS,
 ) -> Reconstruction:
     """Register every view to the first and fuse.
 
-    Every pair of views is registered; the poses are chained along the most confident registrations
-    (a maximum spanning tree grown from view 0, Prim's algorithm), so a view that does not see view 0
-    well can still join through another. Each view's layout is the median of its boundaries over all
-    the pairs it is in.
+    Pairs of views are registered (:func:`pair_order`): with ``pairs="all"`` every pair; with
+    ``"ranked"`` the pairs that share the most SIFT matches first, until every view is joined to view 0
+    through registrations of confidence at least :data:`CONFIDENT` and is in :data:`MIN_REGISTERED`
+    registered pairs (or its pairs run out). The poses are chained along the most confident
+    registrations (a maximum spanning tree grown from view 0, Prim's algorithm), so a view that does not
+    see view 0 well can still join through another. Each view's layout is the median of its boundaries
+    over the pairs it is in.
 
     Args:
         images: V >= 2 panoramas at the network's input size.
@@ -57,7 +72,10 @@ def reconstruct(
         frames: each view's :meth:`Estimator.wall_frame` of its full image, if already measured.
         partial: where some views cannot be registered, fuse those that are (view 0 and at least one
             other) instead of giving no plan.
+        pairs: :data:`RANKED_PAIRS` or :data:`ALL_PAIRS`.
     """
+    if pairs not in PAIR_ORDERS:
+        raise InputError(f"pairs must be one of {', '.join(PAIR_ORDERS)}, got {pairs!r}")
     v = len(images)
     if v < 2:
         raise InputError("reconstruction needs at least two panoramas")
@@ -71,19 +89,24 @@ def reconstruct(
 
         features = [extract_features(f, estimator.sift_config) for f in full]
     estimates: dict[tuple[int, int], PairEstimate] = {}
-    for i in range(v):
-        for j in range(i + 1, v):
-            pair_features = None if features[i] is None else (features[i], features[j])
-            estimate = estimator.estimate(images[i], images[j], full[i], full[j], (frames[i], frames[j]),
-                                          pair_features)
-            if same_image(images[i], images[j]):  # a duplicate says nothing about where it was taken
-                failed = Registration.failed("the same image twice", estimator.method)
-                estimate = dataclasses.replace(estimate, registration=failed)
-            estimates[(i, j)] = estimate
+    order = pair_order(features, estimator) if pairs == RANKED_PAIRS else [
+        (i, j) for i in range(v) for j in range(i + 1, v)]
+    for n, (i, j) in enumerate(order):
+        pair_features = None if features[i] is None else (features[i], features[j])
+        estimate = estimator.estimate(images[i], images[j], full[i], full[j], (frames[i], frames[j]),
+                                      pair_features)
+        if same_image(images[i], images[j]):  # a duplicate says nothing about where it was taken
+            failed = Registration.failed("the same image twice", estimator.method)
+            estimate = dataclasses.replace(estimate, registration=failed)
+        estimates[(i, j)] = estimate
+        if progress is not None:
+            progress(1)
+        if pairs == RANKED_PAIRS and enough(estimates, v, order[n + 1 :]):
             if progress is not None:
-                progress(1)
+                progress(len(order) - n - 1)  # the pairs not needed
+            break
 
-    # Per-view layouts: median boundaries over the pairs.
+    # Per-view layouts: median boundaries over the pairs registered.
     layouts = []
     for k in range(v):
         ceil, floor = [], []
@@ -126,3 +149,43 @@ def reconstruct(
         plan = fuse([layouts[k] for k in kept], [poses[k] for k in kept],
                     [names[k] if names is not None else f"view {k}" for k in kept], camera_height_m)
     return Reconstruction(plan, layouts, poses, edges, estimates)
+
+
+def pair_order(features: list, estimator: Estimator) -> list[tuple[int, int]]:
+    """Every pair (i < j) of the views, those whose SIFT features (one per view, as
+    :func:`~gprcli.registration.sift.extract_features` gives them) match most often first; in index order
+    where a view has no features."""
+    v = len(features)
+    pairs = [(i, j) for i in range(v) for j in range(i + 1, v)]
+    if any(f is None for f in features):
+        return pairs
+    from gprcli.registration.sift import match_features
+
+    count = {(i, j): len(match_features(features[i], features[j], estimator.sift_config)) for i, j in pairs}
+    return sorted(pairs, key=lambda p: -count[p])
+
+
+def enough(estimates: dict[tuple[int, int], PairEstimate], v: int, remaining: list[tuple[int, int]]) -> bool:
+    """Whether ranked registration may stop (:func:`reconstruct`): every view joined to view 0 through
+    registrations of confidence at least :data:`CONFIDENT`, and in at least :data:`MIN_REGISTERED` registered
+    pairs unless none of its pairs remain."""
+    parent = list(range(v))
+
+    def root(k: int) -> int:
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    registered = [0] * v
+    for (i, j), est in estimates.items():
+        reg = est.registration
+        if reg.ok:
+            registered[i] += 1
+            registered[j] += 1
+            if reg.confidence >= CONFIDENT:
+                parent[root(i)] = root(j)
+    if len({root(k) for k in range(v)}) > 1:
+        return False
+    left = {k for pair in remaining for k in pair}
+    return all(registered[k] >= MIN_REGISTERED or k not in left for k in range(v))

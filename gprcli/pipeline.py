@@ -93,6 +93,7 @@ def reconstruct_files(
     camera_height_m: float | None = None,
     progress=None,
     partial: bool = False,
+    pairs: str = "ranked",
 ) -> Reconstruction:
     """:func:`reconstruct` on image files, named by their file names; the network loads while the images are
     decoded and their wall directions measured (as in :func:`register_files`)."""
@@ -101,7 +102,7 @@ def reconstruct_files(
     frames = [estimator.wall_frame(f) for f in full]
     images = network_inputs(originals, paths, estimator)
     names = [Path(p).name for p in paths]
-    return reconstruct(images, estimator, names, camera_height_m, full, progress, frames, partial)
+    return reconstruct(images, estimator, names, camera_height_m, full, progress, frames, partial, pairs)
 
 
 def layout_file(

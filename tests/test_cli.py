@@ -329,8 +329,11 @@ def test_eval_oracle_on_a_synthetic_tour(synth_tour, tmp_path):
     # The oracle answers every pair, and right; the table runs from no threshold up.
     answering = summary["answering"]
     assert list(answering)[0] == "0.00" and "0.50" in answering and "0.90" in answering
-    assert answering["0.00"] == {"answered": summary["pairs"], "right": summary["pairs"]}
-    assert all(row["right"] <= row["answered"] for row in answering.values())
+    assert answering["0.00"]["all"] == {"pairs": summary["pairs"], "answered": summary["pairs"],
+                                        "right": summary["pairs"]}
+    for kinds in answering.values():
+        assert sum(kinds[k]["pairs"] for k in kinds if k != "all") == summary["pairs"]
+        assert all(row["right"] <= row["answered"] <= row["pairs"] for row in kinds.values())
     assert "answered and right" in result.output
 
 

@@ -167,3 +167,18 @@ def test_answering_counts_answers_over_the_threshold_and_right_ones_within_ten_d
     assert answering(results) == (3, 1)
     assert answering(results, 0.6) == (2, 1)
     assert answering(results, 0.95) == (0, 0)
+
+
+def test_answering_by_kind_splits_same_and_across_partial_rooms():
+    from gprcli.metrics import PairResult, answering_by_kind
+
+    results = [
+        PairResult("a", rot_err_deg=1.0, trans_err_deg=2.0, confidence=0.9, same_partial_room=True),
+        PairResult("b", rot_err_deg=1.0, trans_err_deg=12.0, confidence=0.7, same_partial_room=False),
+        PairResult("c", failed=True, reason="undecided", same_partial_room=False),
+    ]
+    table = answering_by_kind(results, [0.0, 0.8])
+    assert table["0.00"] == {"all": {"pairs": 3, "answered": 2, "right": 1},
+                             "same partial room": {"pairs": 1, "answered": 1, "right": 1},
+                             "across partial rooms": {"pairs": 2, "answered": 1, "right": 0}}
+    assert table["0.80"]["across partial rooms"] == {"pairs": 2, "answered": 0, "right": 0}

@@ -24,7 +24,7 @@ import json
 import logging
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +44,8 @@ _REQUIRED_PANO_KEYS = ("image_path", "floor_plan_transformation", "is_inside", "
                        "ceiling_height")
 _REQUIRED_TRANSFORM_KEYS = ("rotation", "translation", "scale")
 _LAYOUT_KEYS = ("layout_raw", "layout_complete", "layout_visible")
+# The kinds of :attr:`Panorama.seen`, in the order of the W/D/O detector's classes (:mod:`gprcli.wdo`).
+SEEN_KINDS = ("door", "window", "opening")
 
 
 def zind_to_ours(points: np.ndarray) -> np.ndarray:
@@ -73,6 +75,10 @@ class Panorama:
         complete_internal: (K_i, 2) internal polygons (islands, columns) of ``layout_complete``.
         doors, windows, openings: (M, 2, 2) segments of ``layout_complete`` (two floor-plane end points
             (X, Z) each); ZInD's third point per element (its bottom and top heights) is dropped.
+        seen: what this view sees, per kind ("door", "window", "opening"): (M, 2, 2) segments, the doors,
+            windows and openings of ``layout_visible`` and the openings of ``layout_raw`` (where its partial
+            room joins the next one), without repeats; where the pano has no ``layout_visible``, those of
+            ``layout_raw``.
         rotation_deg: ``floor_plan_transformation.rotation`` normalised into [0, 360).
         translation: (2,) camera centre in ZInD floor coordinates (x, y) (not our frame).
         scale: ``floor_plan_transformation.scale`` (floor units per local unit).
@@ -103,6 +109,7 @@ class Panorama:
     scale: float
     meters_per_unit: float | None
     label: str | None = None
+    seen: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def key(self) -> str:
@@ -233,6 +240,22 @@ def _segments(value: Any, file: Path, where: str) -> np.ndarray:
     return zind_to_ours(pts.reshape(-1, 3, 2)[:, :2, :])
 
 
+def _seen(record: dict, file: Path, where: str, visible: bool) -> dict[str, np.ndarray]:
+    """:attr:`Panorama.seen`: ``layout_visible``'s doors, windows and openings and ``layout_raw``'s
+    openings (``visible``), or ``layout_raw``'s doors, windows and openings; each segment once (end points
+    within 1e-6, in either order, count as the same)."""
+    found: dict[str, list[np.ndarray]] = {kind: [] for kind in SEEN_KINDS}
+    first = "layout_visible" if visible else "layout_raw"
+    sources = [(first, kind) for kind in SEEN_KINDS] + [("layout_raw", "opening")]
+    for layout, kind in sources:
+        value = (record.get(layout) or {}).get(kind + "s") or []
+        for seg in _segments(value, file, f"{where}.{layout}.{kind}s"):
+            if not any(np.allclose(seg, s, atol=1e-6) or np.allclose(seg[::-1], s, atol=1e-6)
+                       for s in found[kind]):
+                found[kind].append(seg)
+    return {kind: np.asarray(segs, dtype=np.float64).reshape(-1, 2, 2) for kind, segs in found.items()}
+
+
 def _parse_pano(
     record: Any, ids: tuple[str, str, str, str], tour_dir: Path, file: Path, meters_per_coordinate: Any,
     require_images: bool,
@@ -288,6 +311,7 @@ def _parse_pano(
                 for i, poly in enumerate(internal_value)]
     wdo = {kind: _segments(complete.get(kind) or [], file, f"{where}.layout_complete.{kind}")
            for kind in ("doors", "windows", "openings")}
+    seen = _seen(record, file, where, visible=layouts["layout_visible"] is not None)
 
     meters = meters_per_coordinate.get(floor) if isinstance(meters_per_coordinate, dict) else None
     meters_per_unit = None
@@ -307,6 +331,7 @@ def _parse_pano(
         doors=wdo["doors"], windows=wdo["windows"], openings=wdo["openings"],
         rotation_deg=rotation, translation=translation[0], scale=scale, meters_per_unit=meters_per_unit,
         label=str(record["label"]) if isinstance(record.get("label"), str) else None,
+        seen=seen,
     )
 
 

@@ -378,6 +378,19 @@ class Backbone(nn.Module):
         self.blocks()
         return self.trunk.features_after(maps, last)
 
+    def taps(self, image: torch.Tensor, after: tuple[int, ...]) -> list[torch.Tensor]:
+        """Images (B, 3, H, W), RGB in [0, 1] -> the maps after each trunk block in ``after`` (indices into
+        :meth:`blocks`, increasing), for heads that want finer maps than stride 32 (:mod:`gprcli.wdo`)."""
+        blocks = self.blocks()
+        trunk = self.trunk
+        x = F.relu6(trunk._bn0(trunk._conv_stem((image - self.mean) / self.std)))
+        out = []
+        for i, block in enumerate(blocks[: max(after) + 1]):
+            x = block(x)
+            if i in after:
+                out.append(x)
+        return out
+
 
 def build_backbone(name: str, *, pretrained: bool = True, weights: str | os.PathLike | None = None,
                    circular: bool = True, head_conv: bool = False) -> Backbone:

@@ -53,6 +53,27 @@ def save_checkpoint(path: str | os.PathLike, model: GPRNet, config: ModelConfig 
         save_file(tensors, str(tmp), metadata=metadata)
 
 
+def read_tensors(path: str | os.PathLike, file_format: str, what: str = "checkpoint"
+                 ) -> tuple[dict[str, torch.Tensor], dict[str, str]]:
+    """The tensors and metadata of a safetensors file whose metadata ``format`` is ``file_format``.
+
+    Raises:
+        InputError: missing file, not safetensors, another format (the message names ``what``).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such {what}")
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            metadata = f.metadata() or {}
+            tensors = {k: f.get_tensor(k) for k in f.keys()}
+    except (SafetensorError, OSError, ValueError) as err:
+        raise InputError(f"{path}: not a safetensors {what} ({err})") from err
+    if metadata.get("format") != file_format:
+        raise InputError(f"{path}: {what} format {metadata.get('format')!r}, expected {file_format!r}")
+    return tensors, metadata
+
+
 def read_checkpoint(path: str | os.PathLike) -> tuple[dict[str, torch.Tensor], ModelConfig, dict[str, Any]]:
     """(tensors, config, extra) of a checkpoint file, without building a model.
 
@@ -60,16 +81,7 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict[str, torch.Tensor], M
         InputError: missing file, not safetensors, wrong format version, bad config or extra.
     """
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such checkpoint")
-    try:
-        with safe_open(str(path), framework="pt") as f:
-            metadata = f.metadata() or {}
-            tensors = {k: f.get_tensor(k) for k in f.keys()}
-    except (SafetensorError, OSError, ValueError) as err:
-        raise InputError(f"{path}: not a safetensors checkpoint ({err})") from err
-    if metadata.get("format") != FORMAT:
-        raise InputError(f"{path}: checkpoint format {metadata.get('format')!r}, expected {FORMAT!r}")
+    tensors, metadata = read_tensors(path, FORMAT)
     try:
         config_dict = json.loads(metadata["config"])
         extra = json.loads(metadata.get("extra", "{}"))

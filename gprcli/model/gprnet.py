@@ -592,5 +592,59 @@ def predict(model: GPRNet, image_a: np.ndarray | torch.Tensor, image_b: np.ndarr
     return out.to_predictions()[0]
 
 
+@torch.no_grad()
+def backbone_maps(model: GPRNet, image: np.ndarray | torch.Tensor) -> torch.Tensor:
+    """One panorama's backbone feature map (1, C, h, w), in eval mode: what :func:`predict_from_maps`
+    takes, so that a view in several pairs goes through the backbone once."""
+    device = next(model.parameters()).device
+    x = image_to_tensor(image).to(device)
+    model._check_images(x, x)
+    was_training = model.training
+    model.eval()
+    try:
+        return model.backbone(x)
+    finally:
+        model.train(was_training)
+
+
+@torch.no_grad()
+def predict_from_maps(model: GPRNet, maps_a: torch.Tensor, maps_b: torch.Tensor) -> Prediction:
+    """:func:`predict` from both views' :func:`backbone_maps` (the same numbers, in eval mode)."""
+    was_training = model.training
+    model.eval()
+    try:
+        out = model.decode_columns(model.encode_features(maps_a, maps_b))
+    finally:
+        model.train(was_training)
+    return out.to_predictions()[0]
+
+
+@torch.no_grad()
+def predict_with_taps(model: GPRNet, image_a: np.ndarray | torch.Tensor, image_b: np.ndarray | torch.Tensor,
+                      taps: tuple[int, ...]) -> tuple[Prediction, list[torch.Tensor]]:
+    """:func:`predict`, and the backbone's maps after its blocks ``taps`` for both images ((2, C, h, w)
+    each, A first) from the same backbone pass: for heads that read the backbone too (:mod:`gprcli.wdo`).
+
+    Raises:
+        InputError: the backbone's feature map is not its last block's output (``head_conv``, ResNet-50).
+    """
+    blocks = model.backbone.blocks()
+    if model.config.head_conv:
+        raise InputError("predict_with_taps needs the backbone's last block output as its feature map")
+    device = next(model.parameters()).device
+    a, b = image_to_tensor(image_a).to(device), image_to_tensor(image_b).to(device)
+    model._check_images(a, b)
+    was_training = model.training
+    model.eval()
+    try:
+        want = tuple(sorted(set(taps) | {len(blocks) - 1}))
+        maps = model.backbone.taps(torch.cat([a, b]), want)
+        feats = maps[-1]
+        out = model.decode_columns(model.encode_features(feats[:1], feats[1:]))
+    finally:
+        model.train(was_training)
+    return out.to_predictions()[0], [maps[want.index(t)] for t in taps]
+
+
 __all__ = ["GPRNet", "Memory", "ModelConfig", "PredictionTensors", "QueryOutputs", "build_model", "lin_sine",
-           "predict"]
+           "backbone_maps", "predict", "predict_from_maps", "predict_with_taps"]

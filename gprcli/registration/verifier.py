@@ -14,6 +14,9 @@ For each rotation (:mod:`gprcli.registration.hypotheses`):
    :func:`~gprcli.registration.outline.layout_agreement`, weighted by how consistent the two layouts
    prove to be (:func:`layout_weight`), and by the network's vote for its rotation, weighted by the
    network's own confidence (:func:`network_vote`).
+5. With the structure cue on (:attr:`VerifierConfig.structure_weight` above 0, off by default), each
+   rotation also gets the translation that the most detected doors and windows of the two views agree on
+   (:mod:`gprcli.registration.structure`), and every pose's landmark matches count in its score.
 
 The best-scored pose wins. Where the layouts gave its length, the matches' points give one too (they lie
 inside both rooms, those on a wall or the floor on its edge: :func:`length_from_matches`), and the two are
@@ -48,6 +51,7 @@ from gprcli.registration.outline import best_length_along, layout_agreement, ref
 from gprcli.registration.result import Registration
 from gprcli.registration.rigid import RansacConfig
 from gprcli.registration.sift import robust_scale, scale_bounds
+from gprcli.registration.structure import Landmark, StructureConfig, best_translation, landmark_matches
 from gprcli.types import Prediction
 
 if TYPE_CHECKING:
@@ -92,6 +96,14 @@ class VerifierConfig:
             (``(margin - margin_offset) / margin_scale``) are below this: the default, the cue's
             ``max_penalty``, is where it can no longer bring the confidence under 0.5.
         min_confidence: below it the pair is reported as failed.
+        structure: settings of the structure cue (:mod:`gprcli.registration.structure`).
+        structure_weight: what one landmark of B laid on a landmark of A of its kind is worth, in SIFT
+            inliers (:func:`score`); 0 (the default) turns the cue off (no detection runs). Chosen on the
+            homes world's validation pairs (``python bench/structure.py --data homes_val2 --per-kind 50
+            --weights-list 0 5``): at 5, of 50 pairs across partial rooms 15 are answered and 8 right, against
+            13 and 8 at 0; of 50 within one partial room 44 and 43, against 43 and 42. The cue adds wrong
+            answers where it is needed most: the doors two partial rooms share are far from one of the
+            cameras, where the detector misses them, so it matches the wrong doors.
     """
 
     bearing: BearingConfig = field(default_factory=BearingConfig)
@@ -113,6 +125,8 @@ class VerifierConfig:
     appearance: AppearanceConfig = field(default_factory=AppearanceConfig)
     appearance_below: float = 6.0
     min_confidence: float = 0.5
+    structure: StructureConfig = field(default_factory=StructureConfig)
+    structure_weight: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -128,12 +142,14 @@ class Evidence:
     translation_source: str
     outside_inliers: int = 0
     inlier_mask: np.ndarray | None = field(default=None, compare=False, repr=False)
+    landmark_matches: int = 0
 
     def to_dict(self, score: float) -> dict:
         return {"rotation_deg": self.pose.rotation_deg, "source": self.hypothesis.source,
                 "translation": list(self.pose.translation), "translation_source": self.translation_source,
                 "bearing_inliers": self.bearing_inliers, "outside_inliers": self.outside_inliers,
-                "network_inliers": self.network_inliers, "agreement": self.agreement, "score": score}
+                "network_inliers": self.network_inliers, "agreement": self.agreement,
+                "landmark_matches": self.landmark_matches, "score": score}
 
 
 def layout_weight(evidence: list[Evidence], config: VerifierConfig) -> float:
@@ -212,12 +228,14 @@ def network_vote(rotation_deg: float, network: tuple[float, float] | None, confi
     return config.network_vote * float(np.clip((confidence - low) / max(high - low, 1e-9), 0.0, 1.0))
 
 
-def score(evidence: Evidence, agreement_weight: float, vote: float = 0.0, outside_weight: float = 1.0) -> float:
+def score(evidence: Evidence, agreement_weight: float, vote: float = 0.0, outside_weight: float = 1.0,
+          structure_weight: float = 0.0) -> float:
     """A candidate pose's score, in units of SIFT inliers: the matches that fit it (those beyond an outline
     at ``outside_weight``, :attr:`VerifierConfig.outside_weight`), its layout agreement at
-    ``agreement_weight`` (:func:`layout_weight`) and the network's ``vote`` (:func:`network_vote`)."""
+    ``agreement_weight`` (:func:`layout_weight`), the network's ``vote`` (:func:`network_vote`) and its
+    landmark matches at ``structure_weight``."""
     inliers = evidence.bearing_inliers - (1.0 - outside_weight) * evidence.outside_inliers
-    return inliers + agreement_weight * evidence.agreement + vote
+    return inliers + agreement_weight * evidence.agreement + vote + structure_weight * evidence.landmark_matches
 
 
 def outside_outlines(pose: Pose, bearings_a: np.ndarray, bearings_b: np.ndarray, layout_a: Layout,
@@ -279,8 +297,11 @@ def gather_evidence(
     matches: Matches | None,
     config: VerifierConfig = VerifierConfig(),
     ransac: RansacConfig = RansacConfig(),
+    landmarks: tuple[list[Landmark], list[Landmark]] | None = None,
 ) -> list[Evidence]:
-    """Steps 1 to 3 of the module docstring: every candidate pose of every hypothesis, unscored."""
+    """Steps 1 to 3 of the module docstring: every candidate pose of every hypothesis, unscored; with
+    ``landmarks`` (each view's, :func:`~gprcli.registration.structure.landmarks`) also the pose the most
+    landmark pairs agree on, and every pose's landmark matches."""
     points_a, points_b, weights = match_points(layout_a, layout_b, prediction)
     rotations = [h.rotation_deg for h in hypotheses]
     if matches is not None and len(matches):
@@ -316,6 +337,11 @@ def gather_evidence(
                 far = fit.phi_deg is None or abs(wrap_degrees(near.phi_deg - fit.phi_deg)) > 1.0
                 if near.inliers >= config.min_bearing_inliers and far:
                     candidates.append(("bearings near gprnet", *_along(rotation, near.phi_deg)))
+        if landmarks is not None:
+            found = best_translation(rotation, *landmarks, config.structure)
+            if found is not None:
+                pose = found[0]
+                candidates.append(("structure", pose, layout_agreement(pose, layout_a, layout_b, prediction, ransac)))
         if not candidates:
             pose = Pose(rotation, (0.0, 0.0))
             candidates.append(("none", pose, layout_agreement(pose, layout_a, layout_b, prediction, ransac)))
@@ -331,7 +357,8 @@ def gather_evidence(
                 mask = np.zeros(0, bool)
             outside = (outside_outlines(pose, matches.bearings_a[mask], matches.bearings_b[mask], layout_a, layout_b,
                                         config.outside_tolerance) if mask.any() else 0)
-            out.append(Evidence(hypothesis, pose, int(mask.sum()), n_net, agreement, source, outside, mask))
+            marks = 0 if landmarks is None else len(landmark_matches(pose, *landmarks, config.structure))
+            out.append(Evidence(hypothesis, pose, int(mask.sum()), n_net, agreement, source, outside, mask, marks))
     return out
 
 
@@ -358,6 +385,7 @@ def verify(
     method: str = "auto",
     network: tuple[float, float] | None = None,
     appearance: Callable[[], float] | None = None,
+    landmarks: tuple[list[Landmark], list[Landmark]] | None = None,
 ) -> Registration:
     """Register B to A from the hypotheses and the evidence (the module docstring).
 
@@ -371,6 +399,8 @@ def verify(
         appearance: gives the two panoramas' appearance similarity when called
             (:meth:`~gprcli.registration.appearance.AppearanceCue.similarity`), for :func:`confidence`;
             None: the cue is silent.
+        landmarks: each view's doors, windows and openings on its layout, for the structure cue; None:
+            the cue is silent.
     Returns:
         The winner as a :class:`Registration` (inliers: its SIFT inliers; correspondences: the tentative
         matches), or failed with the reason when its confidence is under ``min_confidence``.
@@ -379,10 +409,10 @@ def verify(
         ``extra["appearance_similarity"]`` the appearance similarity (None where not consulted).
     """
     hypotheses = rotation_hypotheses(*frames, proposals, config.hypotheses)
-    evidence = gather_evidence(hypotheses, layout_a, layout_b, prediction, matches, config, ransac)
+    evidence = gather_evidence(hypotheses, layout_a, layout_b, prediction, matches, config, ransac, landmarks)
     weight, reliability = layout_weight(evidence, config), layout_reliability(evidence, config)
-    scores = [score(e, weight, network_vote(e.pose.rotation_deg, network, config), config.outside_weight)
-              for e in evidence]
+    scores = [score(e, weight, network_vote(e.pose.rotation_deg, network, config), config.outside_weight,
+                    config.structure_weight) for e in evidence]
     best, margin = choose(evidence, scores, config)
     winner = evidence[best]
     pose, matched = winner.pose, None
@@ -398,7 +428,9 @@ def verify(
              "verifier_confidence": confidence_from_margin(margin, config), "appearance_similarity": None,
              "translation_scale_known": True}
     consistent = max(e.agreement for e in evidence) >= config.consistency[0]
-    if config.require_evidence and winner.bearing_inliers < config.min_bearing_inliers and not consistent:
+    structured = config.structure_weight > 0 and winner.landmark_matches >= config.structure.min_support
+    if (config.require_evidence and winner.bearing_inliers < config.min_bearing_inliers and not consistent
+            and not structured):
         reason = (f"the images share too little evidence: {winner.bearing_inliers} of {tentative} SIFT matches fit "
                   f"the best pose ({config.min_bearing_inliers} needed) and the layouts do not fit each other")
         return Registration.failed(reason, method, tentative, **extra)

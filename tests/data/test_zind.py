@@ -128,6 +128,18 @@ def test_sample_loads_every_pano_without_images(sample):
     assert p15.label == "bonus room" and next(p for p in sample if p.pano == "pano_29").label == "closet"
 
 
+def test_seen_is_what_each_view_sees_of_doors_windows_and_openings(sample):
+    by_name = {p.pano: p for p in sample}
+    kitchen = by_name["pano_6"]  # an open plan: its visible layout runs on into the living area
+    assert {k: len(v) for k, v in kitchen.seen.items()} == {"door": 8, "window": 3, "opening": 3}
+    assert all(v.shape[1:] == (2, 2) for v in kitchen.seen.values())
+    # Its 3 openings are its partial room's (layout_raw), where the visible layout lists none.
+    assert len(kitchen.seen["opening"]) == 3
+    pantry = by_name["pano_13"]  # shot from outside (no visible layout): its partial room's own door
+    assert pantry.layout_visible is None and len(pantry.seen["door"]) == 1
+    assert np.allclose(pantry.seen["door"][0], pantry.doors[0], atol=1e-3)  # raw and complete differ by 1e-4
+
+
 def test_sample_missing_images_are_skipped_with_a_warning(caplog):
     if not (SAMPLE / "zind_data.json").is_file():
         pytest.skip("ZInD sample tour not found")

@@ -267,3 +267,27 @@ def test_panoramas_that_look_like_different_rooms_fail_where_the_geometry_is_wea
     assert reg.extra["appearance_similarity"] == 0.3
     strong = verify(layout_a, layout_b, pred, frames, matches, appearance=lambda: 0.3)  # decided by geometry
     assert strong.ok and strong.extra["appearance_similarity"] is None
+
+
+def test_shared_doors_and_windows_register_a_pair_that_nothing_else_decides(square_pair):
+    from gprcli.registration.structure import Landmark
+    from gprcli.wdo.targets import ordered_ends
+
+    layout_a, layout_b, pred, _, _ = square_pair
+    x0, x1, z0, z1 = CENTRE[0] - HALF, CENTRE[0] + HALF, CENTRE[1] - HALF, CENTRE[1] + HALF
+    world = [("door", [[x0 + 1.0, z1], [x0 + 1.8, z1]]), ("door", [[x1, z0 + 0.5], [x1, z0 + 1.3]]),
+             ("window", [[x0, z0 + 1.0], [x0, z0 + 2.5]])]
+    marks_a = [Landmark(k, ordered_ends(np.array(s)), 0.9) for k, s in world]
+    marks_b = [Landmark(k, ordered_ends(GT.inverse().apply(np.array(s))), 0.9) for k, s in world]
+    frames = (ManhattanFrame(GT.rotation_deg % 90.0, 3.0), ManhattanFrame(0.0, 3.0))
+    # No SIFT matches and layouts never trusted: without landmarks there is no evidence.
+    config = VerifierConfig(consistency=(1.01, 1.02), network_translation=False, network_vote=0.0)
+    assert not verify(layout_a, layout_b, pred, frames, None, config=config).ok
+    config = dataclasses.replace(config, structure_weight=5.0)
+    reg = verify(layout_a, layout_b, pred, frames, None, config=config, landmarks=(marks_a, marks_b))
+    assert reg.ok, reg.reason
+    assert reg.extra["translation_from"] == "structure"
+    assert abs(wrap_degrees(reg.a_from_b.rotation_deg - GT.rotation_deg)) < 1e-6
+    np.testing.assert_allclose(reg.a_from_b.t, GT.t, atol=1e-6)
+    winner = max(reg.extra["hypotheses"], key=lambda h: h["score"])
+    assert winner["landmark_matches"] == 3

@@ -18,12 +18,10 @@ The :class:`Estimator` holds a method and its network. Methods that register a p
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import logging
 import math
 import os
 import threading
-from collections import OrderedDict
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -33,7 +31,7 @@ import numpy as np
 
 from gprcli.errors import InputError
 from gprcli.geometry.pose import Pose
-from gprcli.image import read_panorama
+from gprcli.image import PerImage, read_panorama
 from gprcli.layout import Layout, LayoutConfig, layout_from_boundaries
 from gprcli.registration import RansacConfig, Registration, register_prediction
 from gprcli.registration.appearance import AppearanceCue
@@ -191,7 +189,7 @@ class Estimator:
         self.verifier_config = verifier_config
         self.appearance = AppearanceCue(verifier_config.appearance)
         self._loader: threading.Thread | None = None
-        self._maps: OrderedDict[bytes, object] = OrderedDict()
+        self._maps = PerImage(KEEP_VIEWS)
         if model is not None:
             self.__dict__["model"] = model  # an in-memory network (e.g. during training)
 
@@ -275,16 +273,7 @@ class Estimator:
         ``KEEP_VIEWS`` views' maps where it is one of them (by its pixels)."""
         from gprcli.model.gprnet import backbone_maps
 
-        key = hashlib.blake2b(np.ascontiguousarray(image).tobytes(), digest_size=16).digest()
-        key += repr(image.shape).encode()
-        if key in self._maps:
-            self._maps.move_to_end(key)
-            return self._maps[key]
-        maps = backbone_maps(self.model, image)
-        self._maps[key] = maps
-        while len(self._maps) > KEEP_VIEWS:
-            self._maps.popitem(last=False)
-        return maps
+        return self._maps.get(image, lambda im: backbone_maps(self.model, im))
 
     def refined(self, prediction: Prediction, full_a: np.ndarray, full_b: np.ndarray) -> Prediction:
         """The prediction with its boundaries refined on ``full_a``/``full_b`` when refining and both

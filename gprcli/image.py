@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
+from collections import OrderedDict
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -101,3 +105,28 @@ def resize_panorama(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 def same_image(a: np.ndarray, b: np.ndarray) -> bool:
     """Whether two decoded panoramas are the same image (same shape, same pixels)."""
     return a.shape == b.shape and np.array_equal(a, b)
+
+
+class PerImage:
+    """Values computed from panoramas, kept for the last ``keep`` images (told apart by their pixels and
+    shape), so that a view in many pairs is worked on once."""
+
+    def __init__(self, keep: int):
+        self.keep = keep
+        self._values: OrderedDict[bytes, Any] = OrderedDict()
+
+    def get(self, image: np.ndarray, compute: Callable[[np.ndarray], Any]) -> Any:
+        """``compute(image)``, or its kept value for the same image."""
+        key = hashlib.blake2b(np.ascontiguousarray(image).tobytes(), digest_size=16).digest()
+        key += repr(image.shape).encode()
+        if key in self._values:
+            self._values.move_to_end(key)
+            return self._values[key]
+        value = compute(image)
+        self._values[key] = value
+        while len(self._values) > self.keep:
+            self._values.popitem(last=False)
+        return value
+
+    def clear(self) -> None:
+        self._values.clear()

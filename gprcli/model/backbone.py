@@ -175,9 +175,13 @@ class EfficientNetLite0(nn.Module):
         """(B, 3, H, W) normalised -> (B, out_channels, ceil(H / 32), ceil(W / 32))."""
         return self.features_after(self.features_before(x, 0), 0)
 
+    def stem(self, x: torch.Tensor) -> torch.Tensor:
+        """Normalised images (B, 3, H, W) -> the stem's maps, the first block's input."""
+        return F.relu6(self._bn0(self._conv_stem(x)))
+
     def features_before(self, x: torch.Tensor, last: int) -> torch.Tensor:
         """The maps of normalised images (B, 3, H, W) before the ``last`` blocks (0: after every block)."""
-        x = F.relu6(self._bn0(self._conv_stem(x)))
+        x = self.stem(x)
         for block in self._blocks[: len(self._blocks) - last]:
             x = block(x)
         return x
@@ -382,8 +386,7 @@ class Backbone(nn.Module):
         """Images (B, 3, H, W), RGB in [0, 1] -> the maps after each trunk block in ``after`` (indices into
         :meth:`blocks`, increasing), for heads that want finer maps than stride 32 (:mod:`gprcli.wdo`)."""
         blocks = self.blocks()
-        trunk = self.trunk
-        x = F.relu6(trunk._bn0(trunk._conv_stem((image - self.mean) / self.std)))
+        x = self.trunk.stem((image - self.mean) / self.std)
         out = []
         for i, block in enumerate(blocks[: max(after) + 1]):
             x = block(x)

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -566,6 +567,17 @@ def image_to_tensor(image: np.ndarray | torch.Tensor) -> torch.Tensor:
     return image[None].float()
 
 
+@contextmanager
+def eval_mode(model: nn.Module):
+    """The model in eval mode inside the block, its own mode restored after."""
+    was_training = model.training
+    model.eval()
+    try:
+        yield model
+    finally:
+        model.train(was_training)
+
+
 @torch.no_grad()
 def predict(model: GPRNet, image_a: np.ndarray | torch.Tensor, image_b: np.ndarray | torch.Tensor,
             query_u: np.ndarray | None = None) -> Prediction:
@@ -583,12 +595,8 @@ def predict(model: GPRNet, image_a: np.ndarray | torch.Tensor, image_b: np.ndarr
     a = image_to_tensor(image_a).to(device)
     b = image_to_tensor(image_b).to(device)
     u = None if query_u is None else torch.as_tensor(np.asarray(query_u, dtype=np.float32), device=device)
-    was_training = model.training
-    model.eval()
-    try:
+    with eval_mode(model):
         out = model(a, b, query_u=u)
-    finally:
-        model.train(was_training)
     return out.to_predictions()[0]
 
 
@@ -599,23 +607,15 @@ def backbone_maps(model: GPRNet, image: np.ndarray | torch.Tensor) -> torch.Tens
     device = next(model.parameters()).device
     x = image_to_tensor(image).to(device)
     model._check_images(x, x)
-    was_training = model.training
-    model.eval()
-    try:
+    with eval_mode(model):
         return model.backbone(x)
-    finally:
-        model.train(was_training)
 
 
 @torch.no_grad()
 def predict_from_maps(model: GPRNet, maps_a: torch.Tensor, maps_b: torch.Tensor) -> Prediction:
     """:func:`predict` from both views' :func:`backbone_maps` (the same numbers, in eval mode)."""
-    was_training = model.training
-    model.eval()
-    try:
+    with eval_mode(model):
         out = model.decode_columns(model.encode_features(maps_a, maps_b))
-    finally:
-        model.train(was_training)
     return out.to_predictions()[0]
 
 
@@ -634,15 +634,11 @@ def predict_with_taps(model: GPRNet, image_a: np.ndarray | torch.Tensor, image_b
     device = next(model.parameters()).device
     a, b = image_to_tensor(image_a).to(device), image_to_tensor(image_b).to(device)
     model._check_images(a, b)
-    was_training = model.training
-    model.eval()
-    try:
-        want = tuple(sorted(set(taps) | {len(blocks) - 1}))
+    want = tuple(sorted(set(taps) | {len(blocks) - 1}))
+    with eval_mode(model):
         maps = model.backbone.taps(torch.cat([a, b]), want)
         feats = maps[-1]
         out = model.decode_columns(model.encode_features(feats[:1], feats[1:]))
-    finally:
-        model.train(was_training)
     return out.to_predictions()[0], [maps[want.index(t)] for t in taps]
 
 

@@ -27,12 +27,12 @@ reconstruction of many views describes each once.
 
 from __future__ import annotations
 
-import hashlib
-from collections import OrderedDict
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from gprcli.image import PerImage
 
 if TYPE_CHECKING:
     import torch
@@ -114,23 +114,16 @@ class AppearanceCue:
 
     def __init__(self, config: AppearanceConfig = AppearanceConfig(), keep: int = 64):
         self.config = config
-        self.keep = keep
         self._network = None
-        self._descriptions: OrderedDict[bytes, np.ndarray] = OrderedDict()
+        self._descriptions = PerImage(keep)
 
     def description(self, image: np.ndarray) -> np.ndarray:
-        key = hashlib.blake2b(np.ascontiguousarray(image).tobytes(), digest_size=16).digest()
-        key += repr(image.shape).encode()
-        if key in self._descriptions:
-            self._descriptions.move_to_end(key)
-            return self._descriptions[key]
+        return self._descriptions.get(image, self._describe)
+
+    def _describe(self, image: np.ndarray) -> np.ndarray:
         if self._network is None:
             self._network = describer()
-        out = describe(self._network, image, self.config)
-        self._descriptions[key] = out
-        while len(self._descriptions) > self.keep:
-            self._descriptions.popitem(last=False)
-        return out
+        return describe(self._network, image, self.config)
 
     def similarity(self, image_a: np.ndarray, image_b: np.ndarray) -> float:
         return similarity(self.description(image_a), self.description(image_b))

@@ -2,8 +2,9 @@
 
 Each view's detected doors and windows (:mod:`gprcli.wdo`), with the floor-plane end points the detector
 gives them from its own distances, are :class:`Landmark` values: not placed on the view's layout, which
-stops short of the doors a camera sees through an opening into the next partial room. Under a rotation hypothesis, a landmark of B and one of
-A of the same kind and width propose the translation that lays the first onto the second; the
+stops short of the doors a camera sees through an opening into the next partial room. Under a rotation
+hypothesis, a landmark of B and one of A of the same kind and width propose the translation that lays
+the first onto the second; the
 translation that the most landmark pairs agree on (:func:`best_translation`), each landmark used once, is
 a pose hypothesis of its own, and for any pose, the number of landmarks of B that land on a landmark of A
 of their kind (:func:`landmark_matches`) is evidence for it in the verifier. A door is a door from any

@@ -81,33 +81,23 @@ def line_ends(u: np.ndarray, distance: np.ndarray, start: float, width: float) -
     line through the columns' points (total least squares), cut by the rays of its two edges (u = start
     and start + width); None where the line is unusable (fewer than two finite points, an edge ray parallel
     to it or meeting it behind the camera)."""
-    lon = equirect.u_to_lon(u)
-    points = distance[:, None] * np.stack([np.sin(lon), np.cos(lon)], axis=-1)
+    points = equirect.depth_to_points(distance, u)
     points = points[np.isfinite(points).all(axis=1)]
     if len(points) < 2:
         return None
     centre = points.mean(axis=0)
     direction = np.linalg.svd(points - centre)[2][0]
-    ends = []
-    for edge in (start, start + width):
-        lon_e = float(equirect.u_to_lon(equirect.wrap_u(edge)))
-        ray = np.array([np.sin(lon_e), np.cos(lon_e)])
-        det = ray[0] * (-direction[1]) - ray[1] * (-direction[0])
-        if abs(det) < 1e-9:
-            return None
-        t = (centre[0] * (-direction[1]) - centre[1] * (-direction[0])) / det
-        if t <= 0:
-            return None
-        ends.append(t * ray)
-    return np.array(ends)
+    reach = 1e3 * (1.0 + float(np.abs(points).max()))  # the line, as a segment longer than any room
+    ends = ray_hit(np.stack([centre - reach * direction, centre + reach * direction]),
+                   np.array([start, start + width]))
+    return None if np.isnan(ends).any() else ends
 
 
 def ray_hit(polygon: np.ndarray, u: np.ndarray) -> np.ndarray:
     """(M,) panorama u -> (M, 2) the first point (X, Z) of ``polygon`` (K, 2), camera at the origin, along
-    each column's floor ray; NaN where the ray meets no edge."""
-    u = np.asarray(u, dtype=np.float64)
-    lon = equirect.u_to_lon(u)
-    d = np.stack([np.sin(lon), np.cos(lon)], axis=-1)  # (M, 2) floor direction (X, Z)
+    each column's floor ray; NaN where the ray meets no edge. A two-vertex ``polygon`` is one segment."""
+    u = equirect.wrap_u(np.asarray(u, dtype=np.float64))
+    d = equirect.depth_to_points(np.ones(u.shape), u)  # (M, 2) floor direction (X, Z)
     a = np.asarray(polygon, dtype=np.float64)
     e = np.roll(a, -1, axis=0) - a  # (K, 2) edges a + s e, s in [0, 1]
     # Solve t d = a + s e for each ray and edge: [d, -e] [t, s] = a.

@@ -22,8 +22,7 @@ _PAINT_ORDER = ("opening", "window", "door")
 
 def point_u(points: np.ndarray) -> np.ndarray:
     """Floor-plane points (..., 2) as (X, Z) in the camera frame -> their panorama u in [0, 1)."""
-    points = np.asarray(points, dtype=np.float64)
-    return equirect.wrap_u(equirect.lon_to_u(np.arctan2(points[..., 0], points[..., 1])))
+    return equirect.points_to_depth(np.asarray(points, dtype=np.float64))[0]
 
 
 def segment_arc(segment: np.ndarray) -> tuple[float, float]:
@@ -52,8 +51,7 @@ def column_targets(seen: dict[str, np.ndarray], n: int = COLUMNS) -> tuple[np.nd
     labels = np.zeros(n, dtype=np.int64)
     distance = np.full(n, np.nan)
     centres = equirect.column_centres(n)
-    lon = equirect.u_to_lon(centres)
-    rays = np.stack([np.sin(lon), np.cos(lon)], axis=-1)
+    rays = equirect.depth_to_points(np.ones(n), centres)  # (n, 2) unit floor rays
     for kind in _PAINT_ORDER:
         for segment in seen.get(kind, np.zeros((0, 2, 2))):
             start, width = segment_arc(segment)

@@ -36,7 +36,7 @@ from gprcli.export.room_json import (
     view_polygons,
 )
 from gprcli.export.svg import camera_labels, heading_ticks, place_labels, tick_points
-from gprcli.export.walls import edge_runs, plan_walls
+from gprcli.export.walls import edge_runs, format_length, plan_walls
 from gprcli.fusion import FloorPlan
 from gprcli.geometry.equirect import plan_xy
 from gprcli.layout.edges import OCCLUSION, OPENING, WALL
@@ -128,8 +128,8 @@ def _add_dimensions(msp, plan: FloorPlan, text_h: float) -> None:
         "dimtad": 1,  # text above the dimension line
         "dimlfac": 1.0,
     }
-    for start, end, angle, is_wall in zip(plan_xy(walls.start), plan_xy(walls.end), walls.angle_deg, walls.is_wall,
-                                          strict=True):
+    for start, end, angle, length, is_wall in zip(plan_xy(walls.start), plan_xy(walls.end), walls.angle_deg,
+                                                  walls.length, walls.is_wall, strict=True):
         if not is_wall:
             continue
         # add_aligned_dim puts the dimension line left of p1 -> p2 for a positive distance and its text along
@@ -138,8 +138,11 @@ def _add_dimensions(msp, plan: FloorPlan, text_h: float) -> None:
         # from their end, so that no text is upside down, with the line on the left (outside again).
         forward = -90.0 + 1e-9 < angle <= 90.0 + 1e-9
         p1, p2 = (start, end) if forward else (end, start)
+        # The text is the SVG's label, not ezdxf's own rounding of the measurement, which rounds a length of
+        # 3.625 m up where Python's format rounds it to the even 3.62 m (ezdxf 1.4.5).
         msp.add_aligned_dim(
             p1=tuple(map(float, p1)), p2=tuple(map(float, p2)), distance=(-2.0 if forward else 2.0) * text_h,
+            text=format_length(float(length)),
             dimstyle="Standard", override=style, dxfattribs={"layer": "DIMENSIONS"},
         ).render()
 

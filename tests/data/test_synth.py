@@ -391,6 +391,17 @@ def test_cli_synth_world_option(tmp_path: Path) -> None:
 # --------------------------------------------------------------------------------------------------
 # The homes world's look: sun patches, window light, blown-out windows, casings, wall furniture
 # --------------------------------------------------------------------------------------------------
+def _rounded(value, digits: int = 9):
+    """A JSON value with every float rounded to ``digits`` decimals."""
+    if isinstance(value, float):
+        return round(value, digits) + 0.0  # + 0.0: no -0.0
+    if isinstance(value, dict):
+        return {k: _rounded(v, digits) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_rounded(v, digits) for v in value]
+    return value
+
+
 def test_rooms_world_is_pinned() -> None:
     """The default world (the shipped weights' training data) renders as before the homes world's look was
     added: its geometry and annotation are pinned, so is the random stream after rendering a panorama
@@ -407,10 +418,8 @@ def test_rooms_world_is_pinned() -> None:
         for pr in cr.values():
             for p in pr.values():
                 p.pop("checksum")
-    assert (
-        hashlib.md5(json.dumps(data, sort_keys=True).encode()).hexdigest()
-        == "4896a5599f6d485fea68dfc30588de0c"
-    )
+    # Rounded to 1e-9: numpy's trigonometry differs in the last bits from one CPU's vector unit to another's.
+    assert hashlib.md5(json.dumps(_rounded(data), sort_keys=True).encode()).hexdigest() == "d80d4405e6f6fd16314f62ff48f95ba9"
     rng = np.random.default_rng([11, 0])
     room = random_room(rng)
     look = make_look(room, rng)

@@ -1,11 +1,13 @@
 """Benchmark: many views of one room, `gpr reconstruct`'s chain, timed, with the plan's quality.
 
-``python bench/multiview.py --data ROOT [--room complete_room_06] [--pairs all|ranked] [--threads 2]``
+``python bench/multiview.py --data ROOT [--room complete_room_06] [--pairs all|ranked] [--runtime auto]``
 reconstructs each complete room of ROOT that has three or more views with an image and a visible layout
 (or only ``--room``) with :func:`gprcli.pipeline.reconstruct_files`, warm (the network loaded before the
 clock starts), and prints per room: views, pairs registered, views placed, seconds, the peak resident
 memory of the process so far, and the 2D IoU of the plan with ``layout_complete`` (view 0's frame) and
-the rotation error of each placed view against the ground truth.
+the rotation error of each placed view against the ground truth. Then, as fresh processes, the room's
+cold ``gpr reconstruct`` (seconds, peak memory) against a cold ``gpr register`` of its first two views:
+the reconstruction's cost in cold pairs.
 
 ``--pairs all`` registers every pair (:data:`gprcli.multiview.ALL_PAIRS`); ``ranked`` (the default) the
 likeliest first, until every view is placed (:func:`gprcli.multiview.reconstruct`).
@@ -14,12 +16,21 @@ likeliest first, until every view is placed (:func:`gprcli.multiview.reconstruct
 from __future__ import annotations
 
 import argparse
+import os
 import resource
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
-import torch
+
+def cold(command: list[str]) -> tuple[float, float]:
+    """Wall seconds and peak memory (MB) of a fresh process."""
+    start = time.perf_counter()
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _, _, usage = os.wait4(process.pid, 0)
+    return time.perf_counter() - start, usage.ru_maxrss / 1024.0
 
 
 def main() -> None:
@@ -27,9 +38,13 @@ def main() -> None:
     parser.add_argument("--data", required=True)
     parser.add_argument("--room", default=None, help="one complete room id, e.g. complete_room_06")
     parser.add_argument("--pairs", choices=("all", "ranked"), default="ranked")
-    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=2, help="torch's threads (with --runtime torch)")
+    parser.add_argument("--runtime", default="auto", help="auto, onnx or torch (gprcli.runtime)")
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
+    if args.runtime == "torch":
+        import torch
+
+        torch.set_num_threads(args.threads)
     from gprcli.data.zind import gt_pose, load_root
     from gprcli.estimate import Estimator
     from gprcli.metrics import iou2d, rotation_error_deg
@@ -42,8 +57,8 @@ def main() -> None:
     rooms = {k: v for k, v in rooms.items() if len(v) >= 3}
     if not rooms:
         sys.exit(f"{args.data}: no complete room with three or more views")
-    estimator = Estimator("auto")
-    estimator.model  # noqa: B018 - warm: the network loaded before the clock starts
+    estimator = Estimator("auto", runtime=args.runtime)
+    estimator.network  # noqa: B018 - warm: the network loaded before the clock starts
     print(f"python bench/multiview.py {' '.join(sys.argv[1:])}")
     print(f"{'room':36s} {'views':>5s} {'pairs':>5s} {'placed':>6s} {'seconds':>7s} {'peak MB':>7s} "
           f"{'IoU complete':>12s}  rotation errors (deg)")
@@ -64,6 +79,17 @@ def main() -> None:
         placed = sum(p is not None for p in rec.poses)
         print(f"{key:36s} {len(views):5d} {len(rec.estimates):5d} {placed:6d} {seconds:7.1f} {peak:7.0f} "
               f"{iou:12.3f}  {' '.join(errors)}", flush=True)
+    gpr = [sys.executable, "-m", "gprcli.cli"]
+    options = ["--runtime", args.runtime] + (["--all-pairs"] if args.pairs == "all" else [])
+    print(f"cold processes ({estimator.network.runtime}): {'room':24s} {'reconstruct s':>13s} {'peak MB':>7s} "
+          f"{'register s':>10s} {'in cold pairs':>13s}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for key, views in rooms.items():
+            paths = [str(p.image_path) for p in views]
+            cold(gpr + ["register", *paths[:2], "--runtime", args.runtime])  # warms the disk cache
+            pair_s, _ = cold(gpr + ["register", *paths[:2], "--runtime", args.runtime])
+            room_s, room_mb = cold(gpr + ["reconstruct", *paths, "-o", f"{tmp}/room.obj", "--partial", *options])
+            print(f"{'':29s} {key[-24:]:24s} {room_s:13.1f} {room_mb:7.0f} {pair_s:10.2f} {room_s / pair_s:13.1f}")
 
 
 if __name__ == "__main__":

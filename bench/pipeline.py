@@ -4,7 +4,7 @@ Stages marked (gprnet) run only for ``--method gprnet``, (auto) only for the def
 warm totals add the stages each method runs. The appearance cue runs only for pairs whose geometric
 evidence is weak (:func:`gprcli.registration.verifier.confidence`): a third total adds it to ``auto``'s.
 
-``python bench/pipeline.py [--weights W] [--repeat 5] [--threads 2] [A B]`` (default pair:
+``python bench/pipeline.py [--weights W] [--runtime auto] [--repeat 5] [--threads 2] [A B]`` (default pair:
 examples/pair1). Each stage is timed over --repeat runs after one warm-up and the median is printed;
 the cold figure is the wall time of ``gpr register A B`` as a fresh process (interpreter start, imports,
 model load, everything), median of 3.
@@ -19,8 +19,6 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-
-import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -40,9 +38,13 @@ def main() -> None:
     parser.add_argument("images", nargs="*", default=[ROOT / "examples/pair1/a.jpg", ROOT / "examples/pair1/b.jpg"])
     parser.add_argument("--weights", default=None)
     parser.add_argument("--repeat", type=int, default=5)
-    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=2, help="torch's threads (with --runtime torch)")
+    parser.add_argument("--runtime", default="auto", help="auto, onnx or torch (gprcli.runtime)")
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
+    if args.runtime == "torch":
+        import torch
+
+        torch.set_num_threads(args.threads)
     from gprcli.estimate import Estimator, PairEstimate, layouts_from_prediction, refine_with_images
     from gprcli.export import write_all
     from gprcli.fusion import fuse
@@ -50,21 +52,22 @@ def main() -> None:
     from gprcli.layout.boundary import refine_boundaries
     from gprcli.pipeline import read_inputs
     from gprcli.registration import register_prediction
-    from gprcli.registration.appearance import describe, describer, similarity
+    from gprcli.registration.appearance import AppearanceConfig, describe, similarity
     from gprcli.registration.hypotheses import verifier_proposals
     from gprcli.registration.sift import match_panoramas, register_sift
     from gprcli.registration.verifier import verify
 
     a, b = (Path(p) for p in args.images[:2])
     start = time.perf_counter()
-    estimator = Estimator("gprnet", args.weights)
-    estimator.model  # noqa: B018
+    estimator = Estimator("gprnet", args.weights, runtime=args.runtime)
+    estimator.network  # noqa: B018
     load = time.perf_counter() - start
     rows = [("model load (in process)", load)]
     only = {}  # stage -> the one method that runs it
     t, ((ia, ib), (fa, fb)) = timed(lambda: read_inputs([a, b], estimator), args.repeat)
     rows.append(("decode + resize both images", t))
-    t, frames = timed(lambda: (estimator.wall_frame(fa), estimator.wall_frame(fb)), args.repeat)
+    t, frames = timed(lambda: (estimator.forget_views(), (estimator.wall_frame(fa), estimator.wall_frame(fb)))[1],
+                      args.repeat)
     rows.append(("wall directions (both images)", t))
     t, pred = timed(lambda: (estimator.forget_views(), estimator.predict(ia, ib))[1], args.repeat)
     rows.append(("network forward, new views", t))
@@ -94,7 +97,10 @@ def main() -> None:
     for name in ("SIFT features + matches", "SIFT upright RANSAC (a proposal)", "verifier (hypotheses, cues)"):
         only[name] = "auto"
     start = time.perf_counter()
-    describing = describer()
+    from gprcli.runtime import load_describer
+
+    width = AppearanceConfig().width
+    describing = load_describer(args.runtime, (width, width // 2))
     rows.append(("appearance network load", time.perf_counter() - start))
     t, _ = timed(lambda: similarity(describe(describing, fa), describe(describing, fb)), args.repeat)
     rows.append(("appearance cue (both images)", t))
@@ -108,14 +114,14 @@ def main() -> None:
     warm = {m: sum(v for k, v in rows[1:] if only.get(k, m) == m) for m in ("gprnet", "auto")}
     warm["auto, weak evidence"] = warm["auto"] + dict(rows)["appearance cue (both images)"]
     cold = []
-    cmd = [sys.executable, "-m", "gprcli.cli", "register", str(a), str(b)]
+    cmd = [sys.executable, "-m", "gprcli.cli", "register", str(a), str(b), "--runtime", args.runtime]
     if args.weights:
         cmd += ["--weights", str(args.weights)]
     for _ in range(3):
         start = time.perf_counter()
         subprocess.run(cmd, capture_output=True, check=False)
         cold.append(time.perf_counter() - start)
-    print(f"python bench/pipeline.py {' '.join(sys.argv[1:])}   (torch threads {args.threads}, {reg.status})")
+    print(f"python bench/pipeline.py {' '.join(sys.argv[1:])}   ({estimator.network.runtime}, {reg.status})")
     for name, value in rows:
         tag = f" ({only[name]})" if name in only else ""
         print(f"  {name + tag:43s} {value * 1000:8.1f} ms")

@@ -47,6 +47,9 @@ METHOD_OPTION = typer.Option(
     "auto", help="auto (pose hypotheses from the wall directions, SIFT and the network, chosen by the image "
     "evidence), sift (the same on image evidence alone) or gprnet (the network, refined with the images)."
 )
+RUNTIME_OPTION = typer.Option(
+    "auto", help="Where the networks run: auto (ONNX Runtime where it is installed, else torch), onnx or torch."
+)
 
 OUTPUT_OPTION_HELP = "Mesh file (.obj, .glb or .ply), or an IFC model (.ifc) in its place."
 IFC_OPTION = typer.Option(
@@ -147,6 +150,7 @@ def eval_command(
     report: Path | None = typer.Option(None, help="Write the aggregate figures as JSON here."),
     csv_path: Path | None = typer.Option(None, "--csv", help="Write per-pair results as CSV here."),
     min_confidence: float | None = MIN_CONFIDENCE_OPTION,
+    runtime: str = RUNTIME_OPTION,
 ) -> None:
     """Score a registration method on ZInD pairs (R/T-mAA, errors, 2D/3D IoU, delta_1), and how many pairs
     it answers and how many answers are right at each confidence threshold from ``--min-confidence`` up."""
@@ -169,7 +173,7 @@ def eval_command(
         verifier = _verifier_config(min_confidence)
         with progress_bar(f"eval {method}", len(pairs)) as advance:
             results = evaluate(pairs, method, weights, columns, _layout_config(layout), progress=advance,
-                               refine=refine, verifier_config=verifier)
+                               refine=refine, verifier_config=verifier, runtime=runtime)
         summary = aggregate(results)
         lowest = verifier.min_confidence if method in ("auto", "sift") else 0.0
         thresholds = [t for t in sorted({lowest, *(x / 10 for x in range(5, 10))}) if t >= lowest]
@@ -258,6 +262,11 @@ def train_command(
     ),
 ) -> None:
     """Train GPR-Net (also under `torchrun --nproc_per_node K -m gprcli.train ...`)."""
+    from gprcli.runtime import torch_available
+
+    if not torch_available():
+        fail(InputError('gpr train needs torch: install the CPU build (`pip install torch==2.13.0`), then '
+                        '`pip install "gprcli[torch]"`'))
     from gprcli.train import TrainConfig, train
 
     try:
@@ -353,11 +362,11 @@ def _verifier_config(min_confidence: float | None):
 
 
 def _estimator(method: str, weights: Path | None, layout: str, refine: bool = True,
-               min_confidence: float | None = None):
+               min_confidence: float | None = None, runtime: str = "auto"):
     from gprcli.estimate import Estimator
 
     return Estimator(method, weights, _layout_config(layout), refine=refine,
-                     verifier_config=_verifier_config(min_confidence))
+                     verifier_config=_verifier_config(min_confidence), runtime=runtime)
 
 
 @app.command("register")
@@ -371,6 +380,7 @@ def register_command(
     layout: str = typer.Option(DEFAULT_LAYOUT, help=LAYOUT_HELP),
     refine: bool = REFINE_OPTION,
     min_confidence: float | None = MIN_CONFIDENCE_OPTION,
+    runtime: str = RUNTIME_OPTION,
 ) -> None:
     """Relative pose of B in A's frame: rotation, translation, inliers and confidence."""
     from gprcli.export.pose_json import pose_document, write_pose_json
@@ -378,7 +388,7 @@ def register_command(
 
     try:
         _check_outputs(output)
-        estimate = register_files(a, b, _estimator(method, weights, layout, refine, min_confidence))
+        estimate = register_files(a, b, _estimator(method, weights, layout, refine, min_confidence, runtime))
         reg = estimate.registration
         doc = pose_document(reg, str(a), str(b), camera_height)
         if output is not None:
@@ -450,6 +460,7 @@ def reconstruct_command(
         False, "--all-pairs",
         help="Register every pair of panoramas, not only the likeliest until every view is placed.",
     ),
+    runtime: str = RUNTIME_OPTION,
 ) -> None:
     """Register every panorama to the first, fuse the layouts and write mesh, SVG, DXF and JSON (and IFC)."""
     from gprcli.export import check_formats, side_file_path, write_all
@@ -463,7 +474,7 @@ def reconstruct_command(
                  ".json": _side_file(json_path, not no_json)}
         _check_outputs(output, preview, ifc,
                        *(side_file_path(o, output, suffix) for suffix, o in sides.items()))
-        estimator = _estimator(method, weights, layout, refine, min_confidence)
+        estimator = _estimator(method, weights, layout, refine, min_confidence, runtime)
         with progress_bar("registering pairs", len(images) * (len(images) - 1) // 2) as advance:
             result = reconstruct_files(images, estimator, camera_height, progress=advance, partial=partial,
                                        pairs="all" if all_pairs else "ranked")
@@ -554,6 +565,7 @@ def layout_command(
                                         "into this PNG."),
     ifc: Path | None = IFC_OPTION,
     wall_thickness: float = WALL_THICKNESS_OPTION,
+    runtime: str = RUNTIME_OPTION,
 ) -> None:
     """The room seen from one panorama: mesh, SVG, DXF and JSON (and IFC)."""
     from gprcli.export import check_formats, side_file_path, write_all
@@ -563,7 +575,7 @@ def layout_command(
         check_formats(output, ifc)
         _check_outputs(output, preview, ifc,
                        *(side_file_path(True, output, suffix) for suffix in (".svg", ".dxf", ".json")))
-        estimator = _estimator("gprnet", weights, layout, refine)
+        estimator = _estimator("gprnet", weights, layout, refine, runtime=runtime)
         plan = layout_file(image, estimator, camera_height)
         written = write_all(plan, output, ifc=ifc, wall_thickness=wall_thickness)
         if preview is not None:

@@ -167,6 +167,8 @@ class Estimator:
         model: an already built network to use instead of loading ``weights``.
         refine: refine the network's boundaries and pose with the images (:meth:`refined`,
             :func:`refine_with_images`).
+        runtime: where the networks run (:mod:`gprcli.runtime`): "auto" (ONNX Runtime where installed
+            and the weights are exported, else torch), "onnx" or "torch". With a ``model``, torch.
     """
 
     def __init__(
@@ -178,7 +180,12 @@ class Estimator:
         model=None,
         refine: bool = True,
         verifier_config: VerifierConfig = VerifierConfig(),
+        runtime: str = "auto",
     ):
+        from gprcli.runtime import RUNTIMES
+
+        if runtime not in RUNTIMES:
+            raise InputError(f"unknown runtime {runtime!r}; choose one of {', '.join(RUNTIMES)}")
         if method not in METHODS:
             raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
         self.method = method
@@ -187,37 +194,47 @@ class Estimator:
         self.ransac_config = ransac_config
         self.refine = refine
         self.verifier_config = verifier_config
-        self.appearance = AppearanceCue(verifier_config.appearance)
+        # An in-memory network (training's validation) runs on torch, and so does everything else then:
+        # no ONNX Runtime threads in a torchrun process.
+        self.runtime = "torch" if model is not None else runtime
+        self.appearance = AppearanceCue(verifier_config.appearance, runtime=self.runtime)
         self._loader: threading.Thread | None = None
         self._maps = PerImage(KEEP_VIEWS)
-        if model is not None:
-            self.__dict__["model"] = model  # an in-memory network (e.g. during training)
+        self._frames = PerImage(KEEP_VIEWS)
+        self._features = PerImage(KEEP_VIEWS)
+        if model is not None:  # an in-memory network (e.g. during training)
+            from gprcli.runtime.torch_network import TorchNetwork
+
+            self.__dict__["model"] = model
+            self.__dict__["network"] = TorchNetwork(model=model)
 
     def load_in_background(self) -> None:
-        """Start loading the network (importing torch, reading the weights: over a second of a cold run) on
-        a thread, so that it overlaps the work that needs no network (decoding the images, the wall
-        directions, SIFT). :attr:`model` waits for it; a failure there is raised again, on the caller's
-        thread, by the next use of :attr:`model`."""
-        if "model" in self.__dict__ or self._loader is not None:
+        """Start loading the network (reading the weights, on torch importing it: over a second of a cold
+        run) on a thread, so that it overlaps the work that needs no network (decoding the images, the wall
+        directions, SIFT). :attr:`network` waits for it; a failure there is raised again, on the caller's
+        thread, by the next use of :attr:`network`."""
+        if "network" in self.__dict__ or self._loader is not None:
             return
 
         def load() -> None:
             try:
-                self.model  # noqa: B018
-            except Exception:  # noqa: BLE001 - raised again where the model is used
+                self.network  # noqa: B018
+            except Exception:  # noqa: BLE001 - raised again where the network is used
                 pass
 
         self._loader = threading.Thread(target=load, name="gprcli-model-load", daemon=True)
         self._loader.start()
 
     @cached_property
-    def model(self):
+    def network(self):
+        """The network for inference (:func:`gprcli.runtime.load_network`): ``input_size``,
+        ``backbone_maps``, ``predict_from_maps``."""
         loader = self._loader
         if loader is not None and loader is not threading.current_thread():
             loader.join()
-            if "model" in self.__dict__:
-                return self.__dict__["model"]
-        from gprcli.model.checkpoint import load_checkpoint
+            if "network" in self.__dict__:
+                return self.__dict__["network"]
+        from gprcli.runtime import load_network
 
         if not self.weights.exists():
             raise InputError(
@@ -228,8 +245,18 @@ class Estimator:
                     else ""
                 )
             )
-        model, config, _ = load_checkpoint(self.weights)
-        return model
+        return load_network(self.weights, self.runtime)
+
+    @cached_property
+    def model(self):
+        """The network as a torch :class:`~gprcli.model.gprnet.GPRNet` (for the W/D/O detector and the
+        benches that read its parts), the inference network's own where that runs on torch."""
+        network = self.network
+        if network.runtime == "torch":
+            return network.model
+        from gprcli.model.checkpoint import load_checkpoint
+
+        return load_checkpoint(self.weights)[0]
 
     @cached_property
     def detector(self):
@@ -250,8 +277,7 @@ class Estimator:
 
     @property
     def input_size(self) -> tuple[int, int]:
-        config = self.model.config
-        return config.image_width, config.image_height
+        return self.network.input_size
 
     def read(self, path: str | os.PathLike) -> np.ndarray:
         """A panorama at the network's input size."""
@@ -260,20 +286,18 @@ class Estimator:
     def predict(self, image_a: np.ndarray, image_b: np.ndarray) -> Prediction:
         """The network's prediction for a pair; each view's backbone map is computed once and kept
         (:meth:`view_maps`), so a view in many pairs (``gpr reconstruct``, ``gpr eval``) pays for it once."""
-        from gprcli.model.gprnet import predict_from_maps
-
-        return predict_from_maps(self.model, self.view_maps(image_a), self.view_maps(image_b))
+        return self.network.predict_from_maps(self.view_maps(image_a), self.view_maps(image_b))
 
     def forget_views(self) -> None:
-        """Drop the kept backbone maps (:meth:`view_maps`): the next pair pays for its views again."""
-        self._maps.clear()
+        """Drop what is kept per view (:meth:`view_maps`, :meth:`wall_frame`, :meth:`view_features`): the
+        next pair pays for its views again."""
+        for kept in (self._maps, self._frames, self._features):
+            kept.clear()
 
     def view_maps(self, image: np.ndarray):
-        """A view's backbone map (:func:`gprcli.model.gprnet.backbone_maps`), from the last
+        """A view's backbone map (the network's ``backbone_maps``), from the last
         ``KEEP_VIEWS`` views' maps where it is one of them (by its pixels)."""
-        from gprcli.model.gprnet import backbone_maps
-
-        return self._maps.get(image, lambda im: backbone_maps(self.model, im))
+        return self._maps.get(image, self.network.backbone_maps)
 
     def refined(self, prediction: Prediction, full_a: np.ndarray, full_b: np.ndarray) -> Prediction:
         """The prediction with its boundaries refined on ``full_a``/``full_b`` when refining and both
@@ -292,12 +316,20 @@ class Estimator:
         return _refine_sift() if self.method == "gprnet" else SiftConfig()
 
     def wall_frame(self, full: np.ndarray) -> ManhattanFrame | None:
-        """A view's wall direction for the refinement; None when it is off or the image is too small."""
+        """A view's wall direction for the refinement (kept per view, as :meth:`view_maps`); None when it
+        is off or the image is too small."""
         if not self.refine or full.shape[1] < REFINE_MIN_WIDTH:
             return None
         from gprcli.layout.manhattan import manhattan_frame
 
-        return manhattan_frame(full)
+        return self._frames.get(full, manhattan_frame)
+
+    def view_features(self, full: np.ndarray):
+        """A view's SIFT features at this method's settings (:func:`gprcli.registration.sift.extract_features`,
+        kept per view, as :meth:`view_maps`)."""
+        from gprcli.registration.sift import extract_features
+
+        return self._features.get(full, lambda image: extract_features(image, self.sift_config))
 
     def estimate(self, image_a: np.ndarray, image_b: np.ndarray, full_a=None, full_b=None,
                  frames: tuple | None = None, features: tuple | None = None) -> PairEstimate:
@@ -321,6 +353,8 @@ class Estimator:
                                    self.ransac_config, frames)
         prediction = network.prediction
         matches = None
+        if features is None and self.method != "gprnet":  # gprnet matches only where its pose snaps
+            features = (self.view_features(full_a), self.view_features(full_b))
         if features is not None:
             from gprcli.registration.sift import match_features
 
@@ -331,11 +365,9 @@ class Estimator:
                 network = dataclasses.replace(network, registration=registration)
             return network
         from gprcli.registration.hypotheses import verifier_proposals
-        from gprcli.registration.sift import match_panoramas, register_sift
+        from gprcli.registration.sift import register_sift
         from gprcli.registration.verifier import verify
 
-        if matches is None:
-            matches = match_panoramas(full_a, full_b)
         layout_a, layout_b = network.layout_a, network.layout_b
         sift = register_sift(full_a, full_b, depth_a=layout_a.depth, depth_b=layout_b.depth, u_grid=prediction.u,
                              seed=self.ransac_config.seed, matches=matches)

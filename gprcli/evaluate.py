@@ -36,7 +36,7 @@ from gprcli.metrics import (
     translation_error,
     translation_error_deg,
 )
-from gprcli.pipeline import read_inputs
+from gprcli.pipeline import DecodedViews
 from gprcli.registration import RansacConfig
 from gprcli.registration.verifier import VerifierConfig
 
@@ -102,6 +102,7 @@ def evaluate(
     estimator: Estimator | None = None,
     refine: bool = True,
     verifier_config: VerifierConfig = VerifierConfig(),
+    runtime: str = "auto",
 ) -> list[PairResult]:
     """Run ``method`` on every pair and score it.
 
@@ -115,6 +116,7 @@ def evaluate(
             with ``estimator``.
         verifier_config: the verifier's settings (``auto``, ``sift``), its ``min_confidence`` above all;
             ignored with ``estimator``.
+        runtime: where the networks run (:mod:`gprcli.runtime`); ignored with ``estimator``.
     Returns:
         One :class:`PairResult` per pair; a pair whose estimate raised a domain error counts as failed
         with the error as its reason.
@@ -124,8 +126,9 @@ def evaluate(
     if method != "oracle":
         if estimator is None:
             estimator = Estimator(method, weights, layout_config, ransac_config, refine=refine,
-                                  verifier_config=verifier_config)
-        estimator.model  # noqa: B018 - load the weights now: a missing file is one error, not one per pair
+                                  verifier_config=verifier_config, runtime=runtime)
+        estimator.network  # noqa: B018 - load the weights now: a missing file is one error, not one per pair
+    decoded = DecodedViews(estimator) if estimator is not None else None
     results = []
     for pair in pairs:
         start = time.perf_counter()
@@ -138,8 +141,9 @@ def evaluate(
             else:
                 if pair.a.image_path is None or pair.b.image_path is None:
                     raise InputError(f"{pair.key}: images missing")
-                images, full = read_inputs([pair.a.image_path, pair.b.image_path], estimator)
-                estimate = estimator.estimate(*images, *full)
+                (image_a, full_a), (image_b, full_b) = (decoded.get(p) for p in (pair.a.image_path,
+                                                                                 pair.b.image_path))
+                estimate = estimator.estimate(image_a, image_b, full_a, full_b)
             seconds = time.perf_counter() - start
             results.append(score_pair(pair, estimate, seconds))
         except GprError as err:

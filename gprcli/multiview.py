@@ -85,9 +85,7 @@ def reconstruct(
         frames = [estimator.wall_frame(f) for f in full]
     features = [None] * v
     if v > 2 and (estimator.method != "gprnet" or all(f is not None for f in frames)):
-        from gprcli.registration.sift import extract_features
-
-        features = [extract_features(f, estimator.sift_config) for f in full]
+        features = [estimator.view_features(f) for f in full]
     estimates: dict[tuple[int, int], PairEstimate] = {}
     order = pair_order(features, estimator) if pairs == RANKED_PAIRS else [
         (i, j) for i in range(v) for j in range(i + 1, v)]

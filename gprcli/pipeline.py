@@ -8,6 +8,7 @@ pair, :func:`~gprcli.multiview.reconstruct` for many views, :func:`~gprcli.fusio
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import logging
 import os
@@ -34,17 +35,18 @@ def feature_image(image: np.ndarray) -> np.ndarray:
     return resize_panorama(image, FEATURE_SIZE) if image.shape[1] > FEATURE_SIZE[0] else image
 
 
-def read_originals(paths: list[str | os.PathLike]) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Every panorama as decoded and as a :func:`feature_image`; a bad file raises :class:`InputError` naming
-    it before any work is done. Needs no network."""
-    originals = [read_panorama(p) for p in paths]
-    return originals, [feature_image(im) for im in originals]
+def read_feature_images(paths: list[str | os.PathLike]) -> list[np.ndarray]:
+    """Every panorama as a :func:`feature_image`, each decoded image dropped once it is made (a 2048 x 1024
+    panorama is 25 MB as floats, its feature image 6 MB); a bad file raises :class:`InputError` naming it
+    before any work is done. Needs no network."""
+    return [feature_image(read_panorama(p)) for p in paths]
 
 
-def network_inputs(originals: list[np.ndarray], paths: list[str | os.PathLike], estimator: Estimator) -> list[np.ndarray]:
-    """The decoded panoramas at the network's input size (waits for the network), with a warning for each
-    two that are the same image."""
-    images = [resize_panorama(im, estimator.input_size) for im in originals]
+def network_inputs(full: list[np.ndarray], paths: list[str | os.PathLike], estimator: Estimator) -> list[np.ndarray]:
+    """The panoramas at the network's input size, area-averaged from their :func:`feature_image` (waits for
+    the network), with a warning for each two that are the same image. From a 2048-wide original, averaging
+    2 x 2 twice is averaging 4 x 4 once: the input is the original's, to float32 rounding."""
+    images = [resize_panorama(im, estimator.input_size) for im in full]
     for i in range(len(images)):
         for j in range(i + 1, len(images)):
             if same_image(images[i], images[j]):
@@ -55,10 +57,32 @@ def network_inputs(originals: list[np.ndarray], paths: list[str | os.PathLike], 
 def read_inputs(
     paths: list[str | os.PathLike], estimator: Estimator
 ) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Every panorama at the network's size and as a :func:`feature_image` (:func:`read_originals`,
+    """Every panorama at the network's size and as a :func:`feature_image` (:func:`read_feature_images`,
     :func:`network_inputs`)."""
-    originals, full = read_originals(paths)
-    return network_inputs(originals, paths, estimator), full
+    full = read_feature_images(paths)
+    return network_inputs(full, paths, estimator), full
+
+
+class DecodedViews:
+    """Panorama files decoded once: each path's network input and :func:`feature_image`
+    (:func:`read_inputs`), kept for the last ``keep`` paths (``gpr eval`` meets a view in several pairs;
+    7.5 MB a view at the shipped sizes)."""
+
+    def __init__(self, estimator: Estimator, keep: int = 16):
+        self.estimator = estimator
+        self.keep = keep
+        self._views: collections.OrderedDict[str, tuple[np.ndarray, np.ndarray]] = collections.OrderedDict()
+
+    def get(self, path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
+        key = str(path)
+        if key in self._views:
+            self._views.move_to_end(key)
+            return self._views[key]
+        (image,), (full,) = read_inputs([path], self.estimator)
+        self._views[key] = (image, full)
+        while len(self._views) > self.keep:
+            self._views.popitem(last=False)
+        return image, full
 
 
 def register_files(
@@ -72,14 +96,12 @@ def register_files(
     """
     estimator.load_in_background()
     paths = [path_a, path_b]
-    originals, full = read_originals(paths)
+    full = read_feature_images(paths)
     frames = (estimator.wall_frame(full[0]), estimator.wall_frame(full[1]))
     features = None
     if estimator.method != "gprnet":
-        from gprcli.registration.sift import extract_features
-
-        features = (extract_features(full[0], estimator.sift_config), extract_features(full[1], estimator.sift_config))
-    image_a, image_b = network_inputs(originals, paths, estimator)
+        features = (estimator.view_features(full[0]), estimator.view_features(full[1]))
+    image_a, image_b = network_inputs(full, paths, estimator)
     estimate = estimator.estimate(image_a, image_b, *full, frames=frames, features=features)
     if same_image(image_a, image_b):
         reason = "the two panoramas are the same image: nothing to register"
@@ -98,9 +120,9 @@ def reconstruct_files(
     """:func:`reconstruct` on image files, named by their file names; the network loads while the images are
     decoded and their wall directions measured (as in :func:`register_files`)."""
     estimator.load_in_background()
-    originals, full = read_originals(paths)
+    full = read_feature_images(paths)
     frames = [estimator.wall_frame(f) for f in full]
-    images = network_inputs(originals, paths, estimator)
+    images = network_inputs(full, paths, estimator)
     names = [Path(p).name for p in paths]
     return reconstruct(images, estimator, names, camera_height_m, full, progress, frames, partial, pairs)
 
@@ -110,9 +132,9 @@ def layout_file(
 ) -> FloorPlan:
     """One view's room: the network sees the panorama as both views of a pair; view A's boundaries are used."""
     estimator.load_in_background()
-    (original,), (full,) = read_originals([path])
+    (full,) = read_feature_images([path])
     frame = estimator.wall_frame(full) if estimator.layout_config.uses_wall_direction else None
-    (image,) = network_inputs([original], [path], estimator)
+    (image,) = network_inputs([full], [path], estimator)
     prediction = estimator.refined(estimator.predict(image, image), full, full)
     layout = layout_from_boundaries(
         prediction.ceiling_v[0], prediction.floor_v[0], prediction.u, estimator.layout_config,

@@ -2,10 +2,25 @@
 
 from __future__ import annotations
 
+import importlib.util
 from pathlib import Path
 
 import pytest
-import torch
+
+# Modules that exercise torch itself (the network's parts, checkpoints, training, the W/D/O detector): not
+# collected where torch is not installed (the inference-only install, README "Install without torch").
+NEEDS_TORCH = [
+    "geometry/test_equirect.py", "model/test_backbone.py", "model/test_checkpoint.py", "model/test_gprnet.py",
+    "model/test_losses.py", "test_train.py", "test_weights.py", "wdo/test_model.py", "wdo/test_shipped.py",
+]
+TORCH = importlib.util.find_spec("torch") is not None
+collect_ignore = [] if TORCH else NEEDS_TORCH
+
+
+def pytest_report_header(config):
+    if not TORCH:
+        return f"torch is not installed: {len(NEEDS_TORCH)} test modules that exercise it are not collected"
+
 
 SAMPLE = Path(__file__).resolve().parents[2] / "shared" / "zind_sample"
 TINY_MODEL = dict(
@@ -33,6 +48,7 @@ def synth_tour(tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def tiny_weights(tmp_path_factory) -> Path:
     """A randomly initialised tiny GPR-Net checkpoint (128x64 input, 32 columns)."""
+    torch = pytest.importorskip("torch")
     from gprcli.model.checkpoint import save_checkpoint
     from gprcli.model.gprnet import GPRNet, ModelConfig
 

@@ -345,6 +345,7 @@ def test_synth_writes_tours(tmp_path):
 
 
 def test_train_two_steps_then_resume(synth_tour, tmp_path):
+    pytest.importorskip("torch")
     model = json.dumps({k: v for k, v in __import__("tests.conftest", fromlist=["x"]).TINY_MODEL.items()})
     run = tmp_path / "run"
     args = ["train", "--data", synth_tour, "--val-data", synth_tour, "--out", run, "--batch-size", 1,

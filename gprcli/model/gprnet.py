@@ -475,7 +475,7 @@ class GPRNet(nn.Module):
         h, w = memory.height, memory.width
         columns = memory.tokens.reshape(batch, 2, h, w, d).permute(0, 1, 3, 2, 4).reshape(batch, 2, w, h * d)
         bb = self.backbone
-        u0 = float(grid_coordinates(1, bb.feature_offset_px, bb.stride, self.config.image_width)[0])
+        u0 = (bb.feature_offset_px + 0.5) / self.config.image_width  # grid_coordinates' first cell
         pos = equirect.wrap_u(query_u - u0) * w  # token-column coordinate, column j at j
         j0 = torch.floor(pos).long() % w
         j1 = (j0 + 1) % w

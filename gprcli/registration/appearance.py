@@ -21,21 +21,17 @@ On the real ZInD sample (``python bench/rejection.py``) the 17 rightly registere
 0.568 to 0.715 (median 0.632), the 14 wrong poses of different rooms that 5 or more SIFT matches fit
 0.422 to 0.623 (median 0.505).
 
-The network loads on first use; :class:`AppearanceCue` keeps each image's description, so a
-reconstruction of many views describes each once.
+The network loads on first use, on ONNX Runtime where it is installed (:func:`gprcli.runtime.load_describer`);
+:class:`AppearanceCue` keeps each image's description, so a reconstruction of many views describes each once.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gprcli.image import PerImage
-
-if TYPE_CHECKING:
-    import torch
 
 
 @dataclass(frozen=True)
@@ -61,28 +57,19 @@ class AppearanceConfig:
     max_penalty: float = 6.0
 
 
-def describer() -> torch.nn.Module:
-    """The ImageNet EfficientNet-Lite0 with its head conv, circular padding, in eval mode."""
-    from gprcli.model.backbone import build_backbone
-
-    return build_backbone("efficientnet-lite0", head_conv=True, circular=True).eval()
-
-
-def describe(network: torch.nn.Module, image: np.ndarray, config: AppearanceConfig = AppearanceConfig()
-             ) -> np.ndarray:
+def describe(network, image: np.ndarray, config: AppearanceConfig = AppearanceConfig()) -> np.ndarray:
     """A panorama's description: (tiles, C) unit vectors, one per sector of longitude (step 1).
 
     Args:
-        network: :func:`describer`'s network.
+        network: the cue's network as :func:`gprcli.runtime.load_describer` gives it: a
+            (1, 3, H, W) float32 batch -> (1, C, h, w) features, numpy.
         image: (H, W, 3) RGB float in [0, 1], equirectangular.
     """
     import cv2
-    import torch
 
     size = (config.width, config.width // 2)
     resized = cv2.resize(np.ascontiguousarray(image, dtype=np.float32), size, interpolation=cv2.INTER_AREA)
-    with torch.inference_mode():
-        features = network(torch.from_numpy(resized).permute(2, 0, 1)[None])[0].numpy()
+    features = network(np.transpose(resized, (2, 0, 1))[None])[0]
     height, width = features.shape[1:]
     top, bottom = (int(round(f * height)) for f in config.rows)
     band = np.maximum(features[:, top:max(bottom, top + 1)], 1e-6) ** config.power
@@ -112,8 +99,9 @@ class AppearanceCue:
     for it (:func:`gprcli.registration.verifier.verify`).
     """
 
-    def __init__(self, config: AppearanceConfig = AppearanceConfig(), keep: int = 64):
+    def __init__(self, config: AppearanceConfig = AppearanceConfig(), keep: int = 64, runtime: str = "auto"):
         self.config = config
+        self.runtime = runtime
         self._network = None
         self._descriptions = PerImage(keep)
 
@@ -122,11 +110,13 @@ class AppearanceCue:
 
     def _describe(self, image: np.ndarray) -> np.ndarray:
         if self._network is None:
-            self._network = describer()
+            from gprcli.runtime import load_describer
+
+            self._network = load_describer(self.runtime, (self.config.width, self.config.width // 2))
         return describe(self._network, image, self.config)
 
     def similarity(self, image_a: np.ndarray, image_b: np.ndarray) -> float:
         return similarity(self.description(image_a), self.description(image_b))
 
 
-__all__ = ["AppearanceConfig", "AppearanceCue", "describer", "describe", "similarity", "log_odds"]
+__all__ = ["AppearanceConfig", "AppearanceCue", "describe", "similarity", "log_odds"]

@@ -43,6 +43,7 @@ from gprcli.geometry.equirect import (
     ray_to_uv,
     u_to_column,
     v_to_row,
+    wrap_u,
 )
 from gprcli.geometry.pose import Pose
 from gprcli.geometry.upright import epipolar_errors, ransac_upright, triangulate
@@ -151,8 +152,20 @@ def crop_maps(
 
 @lru_cache(maxsize=2)
 def _cached_crops(width: int, height: int, crops: tuple, fov_deg: float):
+    """Size, focal length and (basis, map_x, map_y) of every crop. The crops of one ring differ only in
+    yaw, which shifts u: each ring's first crop is mapped (:func:`crop_maps`) and the others get its rows
+    and its columns moved by k / count of the width, 16 crops for the price of 3."""
     size, focal, bases = crop_geometry(width, SiftConfig(crops=crops, fov_deg=fov_deg))
-    return size, focal, [(b, *crop_maps(width, height, size, focal, b)) for b in bases]
+    ys, xs = np.mgrid[0:size, 0:size]
+    out, first = [], 0
+    for _, count in crops:
+        u, v = ray_to_uv(crop_pixels_to_rays(xs, ys, size, focal, bases[first]))
+        rows = v_to_row(v, height).astype(np.float32)
+        for k in range(int(count)):
+            columns = u_to_column(wrap_u(u + k / count), width) + CROP_PAD
+            out.append((bases[first + k], columns.astype(np.float32), rows))
+        first += int(count)
+    return size, focal, out
 
 
 def pad_columns(gray: np.ndarray) -> np.ndarray:

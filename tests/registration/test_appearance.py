@@ -12,11 +12,11 @@ from gprcli.registration.appearance import (
     AppearanceConfig,
     AppearanceCue,
     describe,
-    describer,
     log_odds,
     similarity,
 )
 from gprcli.registration.verifier import VerifierConfig, confidence, confidence_from_margin
+from gprcli.runtime import load_describer
 from tests.registration.test_verifier import GT, render_square_room
 
 SMALL = AppearanceConfig(width=256, tiles=4)  # feature maps 8 columns wide: 2 per sector
@@ -24,7 +24,8 @@ SMALL = AppearanceConfig(width=256, tiles=4)  # feature maps 8 columns wide: 2 p
 
 @pytest.fixture(scope="module")
 def network():
-    return describer()
+    pytest.importorskip("torch")  # at this small size only torch runs it (tests/test_runtime.py: ONNX's)
+    return load_describer("torch")
 
 
 @pytest.fixture(scope="module")
@@ -63,6 +64,7 @@ def test_log_odds_are_zero_above_neutral_and_capped_below():
 
 
 def test_the_cue_describes_each_image_once(room, monkeypatch):
+    pytest.importorskip("torch")
     import gprcli.registration.appearance as appearance
 
     calls = []

@@ -18,6 +18,7 @@ from gprcli.registration.sift import (
     SiftConfig,
     crop_basis,
     crop_geometry,
+    crop_maps,
     crop_pixels_to_rays,
     direction_given_rotation,
     extract_features,
@@ -123,6 +124,22 @@ def test_crop_geometry_matches_panorama_resolution():
     assert math.isclose(focal, 2048 / (2 * math.pi))
     assert size == round(2 * focal)  # 90 degrees
     assert len(bases) == 16
+
+
+def test_the_crops_of_a_ring_share_one_mapping_moved_in_yaw():
+    """The cached remap tables, one per ring moved by whole fractions of the width, are exactly each
+    crop's own (:func:`crop_maps`), seam included."""
+    from gprcli.registration.sift import _cached_crops
+
+    config = SiftConfig()
+    size, focal, crops = _cached_crops(1024, 512, config.crops, config.fov_deg)
+    _, _, bases = crop_geometry(1024, config)
+    assert len(crops) == len(bases) == 16
+    for (basis, map_x, map_y), own in zip(crops, bases, strict=True):
+        np.testing.assert_array_equal(basis, own)
+        want_x, want_y = crop_maps(1024, 512, size, focal, own)
+        np.testing.assert_array_equal(map_x, want_x)
+        np.testing.assert_array_equal(map_y, want_y)
 
 
 def test_match_descriptors_ratio_and_mutual():

@@ -36,7 +36,7 @@ from gprcli.errors import GeometryError
 from gprcli.geometry.polygon import from_shapely, iou, largest_polygon, to_shapely
 from gprcli.geometry.pose import Pose
 from gprcli.layout import Layout
-from gprcli.layout.walls import WallConfig, is_sliver, small_feature_change
+from gprcli.layout.walls import WallConfig, difference_pieces, is_sliver, small_feature_change
 
 log = logging.getLogger(__name__)
 
@@ -359,8 +359,8 @@ def _remove_smallest(walls: list[_Wall], original: Polygon, allowance: float, re
             if change is None:
                 continue
             # Measured from the union too, so that removals one after another do not eat a large part.
-            drift = original.symmetric_difference(trial_poly)
-            if not all(g.area < feature**2 or is_sliver(g, width) for g in getattr(drift, "geoms", [drift])):
+            drift = difference_pieces(original.symmetric_difference(trial_poly), width)
+            if not all(g.area < feature**2 or is_sliver(g, width) for g in drift):
                 continue
             if best is None or change < best[0]:
                 best = (change, trial)

@@ -48,6 +48,10 @@ from shapely.geometry import Polygon
 from gprcli.errors import GeometryError
 from gprcli.geometry.polygon import iou, to_shapely
 
+# Strips of the difference between two polygons narrower than this fraction of the sliver width are float
+# rounding where the polygons share an edge (:func:`difference_pieces`); real pieces are a thousand times wider.
+HAIR = 1e-3
+
 
 @dataclass(frozen=True)
 class WallConfig:
@@ -415,8 +419,8 @@ def small_feature_change(before: Polygon, after: Polygon, feature: float, width:
     """How much a simplification changes a room polygon, if only by noise.
 
     The change is noise when the area between the two polygons is less than a square of side ``feature``,
-    or when every piece of it is a sliver (a spike, a notch, a jog along a wall) narrower than ``width`` on
-    average (twice the piece's area over its perimeter), however long. Lengths in the polygons' unit
+    or when every piece of it (:func:`difference_pieces`) is a sliver (a spike, a notch, a jog along a
+    wall) narrower than ``width`` on average (twice the piece's area over its perimeter), however long. Lengths in the polygons' unit
     (:attr:`WallConfig.min_feature` and :attr:`WallConfig.min_width` times the room's size).
 
     Args:
@@ -428,8 +432,21 @@ def small_feature_change(before: Polygon, after: Polygon, feature: float, width:
     """
     difference = before.symmetric_difference(after)
     change = float(difference.area)
-    thin = all(is_sliver(g, width) for g in getattr(difference, "geoms", [difference]))
+    thin = all(is_sliver(g, width) for g in difference_pieces(difference, width))
     return change if change < feature**2 or thin else None
+
+
+def difference_pieces(difference, width: float) -> list[Polygon]:
+    """The pieces of the area between two polygons (their symmetric difference), without hairlines.
+
+    Where the two polygons share an edge only to float rounding, the difference holds a strip of no width
+    along it, joined to a real piece: it adds no area but its length to the piece's perimeter, and a piece
+    0.18 of the room's size wide then measures as a sliver 0.05 wide (one real view's wall fit removed a
+    real wall on a 5e-7 change of its boundary). An opening by half of ``HAIR`` of ``width`` (shrink, then
+    grow back) drops the strips and leaves every real piece as it is to that width."""
+    hair = 0.5 * HAIR * width
+    opened = difference.buffer(-hair, join_style="mitre").buffer(hair, join_style="mitre")
+    return [g for g in getattr(opened, "geoms", [opened]) if g.area > 0]
 
 
 def is_sliver(piece, width: float) -> bool:

@@ -18,6 +18,7 @@ import logging
 import os
 
 from gprcli.errors import InputError
+from gprcli.runtime.files import part_paths
 
 log = logging.getLogger(__name__)
 
@@ -59,13 +60,15 @@ def load_network(weights: str | os.PathLike, runtime: str = "auto"):
         if not onnx_network.available():
             if runtime == "onnx":
                 raise InputError("--runtime onnx needs ONNX Runtime (`pip install onnxruntime`)")
-        else:
+        elif runtime == "onnx" or not torch_available() or all(p.is_file() for p in part_paths(weights).values()):
             try:
                 return onnx_network.OnnxNetwork(weights)
             except InputError as err:
                 if runtime == "onnx" or not torch_available():
                     raise
-                log.info("running the network on torch: %s", err)
+                # An export that is there but not this checkpoint's (stale, unreadable) is worth a word;
+                # a checkpoint without one (a training run's) simply runs on torch.
+                log.warning("running the network on torch: %s", err)
     if not torch_available():
         if runtime == "torch":
             raise _no_torch("--runtime torch")

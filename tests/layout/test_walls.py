@@ -174,3 +174,23 @@ def test_bad_input_raises():
     points, _ = noisy_points(room("convex"))
     with pytest.raises(GeometryError):
         fit_walls(points, noise=np.zeros(len(points)))
+
+
+def test_a_hairline_where_two_polygons_share_an_edge_does_not_make_a_real_change_a_sliver():
+    """A 1 x 0.5 bump joined to a strip 1e-9 high along the edge the two polygons share to rounding: the
+    strip adds its length twice to the piece's perimeter (mean width 0.11, a sliver at width 0.3); without
+    it the bump is 0.33 wide on average, a real change of the room."""
+    from shapely.geometry import Polygon
+
+    from gprcli.layout.walls import difference_pieces, small_feature_change
+
+    lift = 3.0 + 1e-9
+    before = Polygon([(0, 0), (4, 0), (4, 3), (0, 3)])
+    after = Polygon([(0, 0), (4, 0), (4, lift), (2.5, lift), (2.5, 3.5), (1.5, 3.5), (1.5, lift), (0, lift)])
+    difference = before.symmetric_difference(after)
+    assert 2 * difference.area < 0.3 * difference.length  # what the sliver test saw
+    (piece,) = difference_pieces(difference, 0.3)
+    assert piece.area == pytest.approx(0.5, abs=1e-6) and piece.length == pytest.approx(3.0, abs=1e-3)
+    assert small_feature_change(before, after, feature=0.5, width=0.3) is None
+    thin = Polygon([(0, 0), (4, 0), (4, 3.05), (0, 3.05)])  # a real sliver 0.05 wide stays one
+    assert small_feature_change(before, thin, feature=0.1, width=0.3) == pytest.approx(0.2)

@@ -262,11 +262,12 @@ def train_command(
     ),
 ) -> None:
     """Train GPR-Net (also under `torchrun --nproc_per_node K -m gprcli.train ...`)."""
-    from gprcli.runtime import torch_available
+    from gprcli.runtime import require_torch
 
-    if not torch_available():
-        fail(InputError('gpr train needs torch: install the CPU build (`pip install torch==2.13.0`), then '
-                        '`pip install "gprcli[torch]"`'))
+    try:
+        require_torch("gpr train")
+    except GprError as err:
+        fail(err)
     from gprcli.train import TrainConfig, train
 
     try:

@@ -50,7 +50,8 @@ METHODS = ("gprnet", "sift", "auto")
 # Narrower images are not refined: their wall directions are too coarse to snap to (4 deg off on a
 # 256-wide pair), and a 1-pixel edge there is 4 pixels of the 1024-wide images the refinement was tuned on.
 REFINE_MIN_WIDTH = 512
-# Views whose backbone maps an Estimator keeps (160 KB each at 512 x 256).
+# Views whose backbone maps, wall directions and SIFT features an Estimator keeps (about 0.55 MB a view at
+# the shipped sizes: a 160 KB map, some 700 features).
 KEEP_VIEWS = 64
 
 
@@ -254,6 +255,9 @@ class Estimator:
         network = self.network
         if network.runtime == "torch":
             return network.model
+        from gprcli.runtime import require_torch
+
+        require_torch("the network's torch model (the W/D/O detector, the structure cue)")
         from gprcli.model.checkpoint import load_checkpoint
 
         return load_checkpoint(self.weights)[0]

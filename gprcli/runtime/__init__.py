@@ -45,6 +45,12 @@ def _no_torch(what: str) -> InputError:
                       "(`pip install torch==2.13.0`), then `pip install \"gprcli[torch]\"`")
 
 
+def require_torch(what: str) -> None:
+    """Raise :class:`InputError` saying how to install torch where it is missing and ``what`` needs it."""
+    if not torch_available():
+        raise _no_torch(what)
+
+
 def load_network(weights: str | os.PathLike, runtime: str = "auto"):
     """The network of checkpoint ``weights`` on ``runtime`` (:class:`~gprcli.runtime.onnx_network.OnnxNetwork`
     or :class:`~gprcli.runtime.torch_network.TorchNetwork`).
@@ -107,4 +113,4 @@ def load_describer(runtime: str = "auto", size: tuple[int, int] | None = None):
     return TorchDescriber()
 
 
-__all__ = ["RUNTIMES", "load_describer", "load_network", "torch_available"]
+__all__ = ["RUNTIMES", "load_describer", "load_network", "require_torch", "torch_available"]

@@ -28,7 +28,11 @@ def available() -> bool:
 
 
 def session(path: str | os.PathLike):
-    """An ONNX Runtime CPU session on ``path``, quiet (errors only), one thread per core."""
+    """An ONNX Runtime CPU session on ``path``, quiet (errors only), one thread per core.
+
+    Its threads do not spin between runs: spinning, the backbone's threads held the cores while the pair
+    part ran, and a new pair's forward took 179 ms instead of 106 ms. Memory patterns are off: the same
+    speed, and six views' reconstruction peaked 120 MB lower (``python bench/multiview.py``)."""
     import onnxruntime as ort
 
     options = ort.SessionOptions()

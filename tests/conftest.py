@@ -17,9 +17,10 @@ TORCH = importlib.util.find_spec("torch") is not None
 collect_ignore = [] if TORCH else NEEDS_TORCH
 
 
-def pytest_report_header(config):
+def pytest_terminal_summary(terminalreporter):
     if not TORCH:
-        return f"torch is not installed: {len(NEEDS_TORCH)} test modules that exercise it are not collected"
+        terminalreporter.write_line(f"torch is not installed: the {len(NEEDS_TORCH)} test modules that exercise "
+                                    f"it were not collected ({', '.join(NEEDS_TORCH)})")
 
 
 SAMPLE = Path(__file__).resolve().parents[2] / "shared" / "zind_sample"

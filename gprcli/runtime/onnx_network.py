@@ -27,8 +27,8 @@ def available() -> bool:
     return True
 
 
-def session(path: str | os.PathLike):
-    """An ONNX Runtime CPU session on ``path``, quiet (errors only), one thread per core.
+def inference_session(path: str | os.PathLike):
+    """An ONNX Runtime ``InferenceSession`` on ``path``, on the CPU, quiet (errors only), one thread per core.
 
     Its threads do not spin between runs: spinning, the backbone's threads held the cores while the pair
     part ran, and a new pair's forward took 179 ms instead of 106 ms. Memory patterns are off: the same
@@ -68,8 +68,8 @@ class OnnxNetwork:
             if not path.is_file():
                 raise InputError(f"{path}: no ONNX {part} for {weights.name} "
                                  "(export it with `python -m gprcli.runtime.export --weights ...`, which needs torch)")
-        self.backbone = session(paths["backbone"])
-        self.pair = session(paths["pair"])
+        self.backbone = inference_session(paths["backbone"])
+        self.pair = inference_session(paths["pair"])
         sha = file_sha256(weights) if weights.is_file() else None
         for part, sess in (("backbone", self.backbone), ("pair", self.pair)):
             meta = metadata(sess)
@@ -110,9 +110,9 @@ class OnnxDescriber:
         path = Path(path)
         if not path.is_file():
             raise InputError(f"{path}: no ONNX appearance network")
-        self.session = session(path)
-        _, _, height, width = self.session.get_inputs()[0].shape
+        self.runner = inference_session(path)
+        _, _, height, width = self.runner.get_inputs()[0].shape
         self.size = (int(width), int(height))
 
     def __call__(self, batch: np.ndarray) -> np.ndarray:
-        return self.session.run(None, {"image": np.ascontiguousarray(batch, dtype=np.float32)})[0]
+        return self.runner.run(None, {"image": np.ascontiguousarray(batch, dtype=np.float32)})[0]

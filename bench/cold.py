@@ -1,8 +1,8 @@
 """Benchmark: a cold `gpr register` against a plain SIFT script, same pair, same run.
 
 Each round starts, as fresh processes and in turn: ``bench/plain_sift.py`` (OpenCV SIFT + upright RANSAC,
-the baseline) on the images as decoded and at 1024 wide, ``gpr register`` (ONNX Runtime: the default where it is installed) and
-``gpr register --runtime torch``. Wall time and peak memory (max RSS) of each process; medians over
+the baseline) on the images as decoded and at 1024 wide, ``gpr register`` (ONNX Runtime: the default
+where it is installed) and ``gpr register --runtime torch``. Wall time and peak memory (max RSS) of each process; medians over
 ``--rounds`` after one warm-up round that fills the disk cache. The ratio is the plain script's time over
 `gpr`'s: at least 1.0 means `gpr register` is as fast as the plain script.
 
@@ -28,7 +28,8 @@ EXAMPLE_PAIR = [ROOT / "examples/pair1/a.jpg", ROOT / "examples/pair1/b.jpg"]
 
 
 def run(command: list[str]) -> tuple[float, float]:
-    """Wall seconds and peak memory (MB) of one process; raises if it fails."""
+    """Wall seconds and peak memory (MB) of one fresh process; raises if it fails (``bench/multiview.py``
+    times its processes with it too)."""
     start = time.perf_counter()
     process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     _, status, usage = os.wait4(process.pid, 0)

@@ -16,21 +16,13 @@ likeliest first, until every view is placed (:func:`gprcli.multiview.reconstruct
 from __future__ import annotations
 
 import argparse
-import os
 import resource
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-
-def cold(command: list[str]) -> tuple[float, float]:
-    """Wall seconds and peak memory (MB) of a fresh process."""
-    start = time.perf_counter()
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    _, _, usage = os.wait4(process.pid, 0)
-    return time.perf_counter() - start, usage.ru_maxrss / 1024.0
+from cold import run as cold  # bench/cold.py: wall seconds and peak memory of a fresh process
 
 
 def main() -> None:

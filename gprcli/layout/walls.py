@@ -420,8 +420,9 @@ def small_feature_change(before: Polygon, after: Polygon, feature: float, width:
 
     The change is noise when the area between the two polygons is less than a square of side ``feature``,
     or when every piece of it (:func:`difference_pieces`) is a sliver (a spike, a notch, a jog along a
-    wall) narrower than ``width`` on average (twice the piece's area over its perimeter), however long. Lengths in the polygons' unit
-    (:attr:`WallConfig.min_feature` and :attr:`WallConfig.min_width` times the room's size).
+    wall) narrower than ``width`` on average (twice the piece's area over its perimeter), however long.
+    Lengths in the polygons' unit (:attr:`WallConfig.min_feature` and :attr:`WallConfig.min_width` times
+    the room's size).
 
     Args:
         before, after: valid polygons.

@@ -9,7 +9,7 @@
 ``runtime="auto"`` (the default) takes ONNX Runtime where it is installed and the checkpoint has an export
 of its own, else torch; ``"onnx"`` and ``"torch"`` insist. ONNX Runtime gives the same numbers within float32
 rounding in a fraction of the time, and a cold start that never imports torch
-(``python bench/runtime.py``).
+(``python bench/cold.py``).
 """
 
 from __future__ import annotations

@@ -123,7 +123,6 @@ def export_network(weights: str | os.PathLike, out_dir: str | os.PathLike | None
     return paths
 
 
-
 def pair_part(model):
     """GPR-Net after the backbone, as a module: both views' maps -> the :data:`PAIR_OUTPUTS` (1, 2, N)."""
     from torch import nn

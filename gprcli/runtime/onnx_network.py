@@ -6,7 +6,6 @@ checkpoint asked for (the SHA-256 in their metadata), so a retrained checkpoint 
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
@@ -14,7 +13,7 @@ import numpy as np
 
 from gprcli.errors import InputError
 from gprcli.geometry.equirect import column_centres
-from gprcli.runtime.files import CONFIG_KEY, PAIR_OUTPUTS, PART_KEY, SHA_KEY, file_sha256, part_paths
+from gprcli.runtime.files import PAIR_OUTPUTS, PART_KEY, SHA_KEY, file_sha256, part_paths
 from gprcli.types import Prediction
 
 
@@ -75,7 +74,6 @@ class OnnxNetwork:
             meta = metadata(sess)
             if meta.get(PART_KEY) != part or (sha is not None and meta.get(SHA_KEY) != sha):
                 raise InputError(f"{paths[part]}: not the ONNX {part} of {weights} (export it again)")
-        self.config = json.loads(metadata(self.pair).get(CONFIG_KEY, "{}"))
         _, _, height, width = self.backbone.get_inputs()[0].shape
         self.input_size = (int(width), int(height))
         columns = self.pair.get_outputs()[0].shape[-1]
@@ -93,9 +91,8 @@ class OnnxNetwork:
 
     def predict_from_maps(self, maps_a: np.ndarray, maps_b: np.ndarray) -> Prediction:
         """Both views' :meth:`backbone_maps` -> the pair's :class:`~gprcli.types.Prediction` (float64)."""
-        outputs = dict(zip(PAIR_OUTPUTS, self.pair.run(list(PAIR_OUTPUTS), {"maps_a": maps_a, "maps_b": maps_b}),
-                           strict=True))
-        ceiling, floor, corr, logit = (outputs[k][0].astype(np.float64) for k in PAIR_OUTPUTS)
+        outputs = self.pair.run(list(PAIR_OUTPUTS), {"maps_a": maps_a, "maps_b": maps_b})
+        ceiling, floor, corr, logit = (out[0].astype(np.float64) for out in outputs)
         return Prediction(u=self.u.copy(), ceiling_v=ceiling, floor_v=floor, correspondence=corr,
                           covisibility=1.0 / (1.0 + np.exp(-logit)))
 

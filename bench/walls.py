@@ -1,6 +1,7 @@
 """Benchmark: the per-view plan polygon of each ``--layout`` mode, on the annotated views of a data set.
 
-``python bench/walls.py --data ROOT [--limit N] [--weights W] [--threads 2]`` runs the shipped network on
+``python bench/walls.py --data ROOT [--limit N] [--weights W] [--min-width W] [--threads 2]`` runs the
+shipped network on
 every panorama of ROOT that is inside a room and has a ``layout_visible`` (ZInD, or the ZInD-format
 synthetic tours), as ``gpr layout`` does (:func:`gprcli.pipeline.layout_file`: the panorama as both views
 of a pair, view A's boundaries refined on the image's edges, the wall direction measured from the
@@ -18,6 +19,9 @@ per view the share of the length marked wall that lies within 0.15 camera height
 distance of the plan's real corners (two walls meeting) to the nearest annotated real corner (``corner``,
 camera heights); the summary sums the lengths over views and takes the median over all corners, for all
 views and per kind of view (:func:`view_kind`: closet, hallway, open plan, single room).
+
+``--min-width`` sets the widest gap taken for a door (:class:`gprcli.layout.openings.OpeningConfig`): ``inf``
+closes every opening, as a network without an open boundary head does.
 
 Targets for the default: median vertices at most 2 x the annotated corners, and mean IoU at most 0.01
 below raw's; walls marked 0.9 right, corners 0.10 camera heights off (median).
@@ -54,6 +58,8 @@ def main() -> None:
     parser.add_argument("--data", required=True)
     parser.add_argument("--limit", type=int, default=None, help="at most this many views")
     parser.add_argument("--weights", default=None)
+    parser.add_argument("--min-width", type=float, default=None,
+                        help="widest gap taken for a door, camera heights (inf: every opening closed)")
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -63,10 +69,13 @@ def main() -> None:
     from gprcli.fusion import fuse
     from gprcli.geometry.pose import Pose
     from gprcli.layout import LayoutConfig, layout_from_boundaries
+    from gprcli.layout.openings import OpeningConfig
     from gprcli.metrics import annotated_edge_kinds, corner_errors, iou2d, wall_agreement
     from gprcli.pipeline import read_inputs
 
     default = LayoutConfig()
+    if args.min_width is not None:
+        default = dataclasses.replace(default, openings=OpeningConfig(min_width=args.min_width))
     configs = {mode: dataclasses.replace(default, polygon=mode) for mode in MODES}
     views = [p for p in load_root(Path(args.data)) if p.is_inside and p.layout_visible is not None]
     views = views[: args.limit]

@@ -33,6 +33,7 @@ from gprcli.errors import InputError
 from gprcli.geometry.pose import Pose
 from gprcli.image import PerImage, read_panorama
 from gprcli.layout import Layout, LayoutConfig, layout_from_boundaries
+from gprcli.layout.openings import through_openings
 from gprcli.registration import RansacConfig, Registration, register_prediction
 from gprcli.registration.appearance import AppearanceCue
 from gprcli.registration.verifier import VerifierConfig
@@ -304,8 +305,11 @@ class Estimator:
         return self._maps.get(image, self.network.backbone_maps)
 
     def refined(self, prediction: Prediction, full_a: np.ndarray, full_b: np.ndarray) -> Prediction:
-        """The prediction with its boundaries refined on ``full_a``/``full_b`` when refining and both
-        are at least ``REFINE_MIN_WIDTH`` wide (:func:`gprcli.layout.boundary.refine_boundaries`); else as it is."""
+        """The prediction with each view's boundary run on through its openings where the network has an
+        open boundary head (:func:`gprcli.layout.openings.through_openings`), then refined on
+        ``full_a``/``full_b`` when refining and both are at least ``REFINE_MIN_WIDTH`` wide
+        (:func:`gprcli.layout.boundary.refine_boundaries`)."""
+        prediction = through_openings(prediction, self.layout_config.openings)
         if not self.refine or min(full_a.shape[1], full_b.shape[1]) < REFINE_MIN_WIDTH:
             return prediction
         from gprcli.layout.boundary import refine_boundaries

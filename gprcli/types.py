@@ -23,6 +23,8 @@ class Prediction:
             that sees the same boundary point; cyclic, in [0, 1).
         covisibility: (2, N) probability in [0, 1] that view k's boundary point at u[i] is seen by the
             other view.
+        open_ceiling_v, open_floor_v: (2, N) the boundary of what each view sees through openings (a
+            network with ``ModelConfig.open_boundary``), else None.
     """
 
     u: np.ndarray
@@ -30,6 +32,8 @@ class Prediction:
     floor_v: np.ndarray
     correspondence: np.ndarray
     covisibility: np.ndarray
+    open_ceiling_v: np.ndarray | None = None
+    open_floor_v: np.ndarray | None = None
 
     @property
     def columns(self) -> int:
@@ -43,4 +47,6 @@ class Prediction:
             floor_v=self.floor_v[::-1].copy(),
             correspondence=self.correspondence[::-1].copy(),
             covisibility=self.covisibility[::-1].copy(),
+            open_ceiling_v=None if self.open_ceiling_v is None else self.open_ceiling_v[::-1].copy(),
+            open_floor_v=None if self.open_floor_v is None else self.open_floor_v[::-1].copy(),
         )

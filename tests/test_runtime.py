@@ -39,7 +39,10 @@ def _inputs(network, rooms):
 
 def _assert_same_prediction(a, b, tolerance=TOLERANCE):
     np.testing.assert_array_equal(a.u, b.u)
-    for field in ("ceiling_v", "floor_v", "covisibility"):
+    for field in ("ceiling_v", "floor_v", "covisibility", "open_ceiling_v", "open_floor_v"):
+        if getattr(b, field) is None:
+            assert getattr(a, field) is None, field
+            continue
         np.testing.assert_allclose(getattr(a, field), getattr(b, field), atol=tolerance, err_msg=field)
     cyclic = (a.correspondence - b.correspondence + 0.5) % 1.0 - 0.5
     assert np.abs(cyclic).max() < tolerance
@@ -119,6 +122,27 @@ def test_export_round_trip(tiny_weights, tmp_path, rooms):
                             torch_.predict_from_maps(torch_.backbone_maps(a), torch_.backbone_maps(b)))
     with pytest.raises(InputError, match="takes 128x64"):
         onnx.backbone_maps(rooms[0])
+
+
+def test_export_of_an_open_boundary_head(tiny_weights, tmp_path, rooms):
+    """A network with an open boundary head exports it as two more outputs, read back as torch's."""
+    torch = pytest.importorskip("torch")
+    pytest.importorskip("onnxscript")
+    from gprcli.model.checkpoint import load_checkpoint, save_checkpoint
+    from gprcli.model.gprnet import with_open_boundary
+    from gprcli.runtime.export import export_network
+
+    model = with_open_boundary(load_checkpoint(tiny_weights)[0])
+    with torch.no_grad():
+        model.open_boundary_head.layers[-1].bias.add_(0.5)  # the two heads differ
+    weights = tmp_path / "open.safetensors"
+    save_checkpoint(weights, model)
+    export_network(weights)
+    onnx, torch_ = load_network(weights, "onnx"), load_network(weights, "torch")
+    a, b = _inputs(onnx, rooms)
+    got = onnx.predict_from_maps(onnx.backbone_maps(a), onnx.backbone_maps(b))
+    _assert_same_prediction(got, torch_.predict_from_maps(torch_.backbone_maps(a), torch_.backbone_maps(b)))
+    assert got.open_floor_v is not None and np.abs(got.open_floor_v - got.floor_v).min() > 1e-3
 
 
 def test_an_export_of_other_weights_is_not_used(tmp_path, tiny_weights):

@@ -181,6 +181,33 @@ def test_train_only_the_boundary_head_leaves_every_other_weight(synth_tour, tmp_
         train(TrainConfig(out=str(tmp_path / "d"), steps=1, init=init, train_only=("backbone.trunk",), **common))
 
 
+def test_an_open_boundary_head_added_at_init_trains_alone(synth_tour, tmp_path):
+    """``--init`` with ``open_boundary`` adds the head (and its decoder layer) to a checkpoint without it;
+    trained alone, it is all that changes, so the closed boundaries and the poses stay as they were."""
+    from gprcli.model.checkpoint import load_checkpoint
+    from gprcli.train import train
+
+    common = dict(data=(str(synth_tour.parent),), val_data=(str(synth_tour.parent),), batch_size=1,
+                  val_every=100, val_pairs=1, workers=0, threads=1, model=TINY_MODEL, warmup=0)
+    train(TrainConfig(out=str(tmp_path / "a"), steps=1, lr=0.0, **common))
+    init = str(tmp_path / "a" / "last.safetensors")
+    parts = ("open_boundary_head", "open_decoder", "open_decoder_norm")
+    train(TrainConfig(out=str(tmp_path / "b"), steps=3, lr=1e-2, init=init, train_only=parts,
+                      **{**common, "model": {"open_boundary": True, "open_layers": 1}}))
+    a, _, _ = load_checkpoint(init)
+    b, config, _ = load_checkpoint(tmp_path / "b" / "last.safetensors")
+    assert config.open_boundary and config.open_layers == 1
+    grown = b.state_dict()
+    for name, value in a.state_dict().items():
+        torch.testing.assert_close(grown[name], value, rtol=0, atol=0, msg=name)
+    added = set(grown) - set(a.state_dict())
+    assert added and all(name.split(".")[0] in parts for name in added)
+    trained = [name for name in added if name.startswith("open_boundary_head.")]
+    start = a.state_dict()
+    assert any(not torch.equal(grown[name], start[name.replace("open_boundary_head", "boundary_head")])
+               for name in trained)
+
+
 def test_train_only_a_backbone_block_by_its_dotted_path(synth_tour, tmp_path):
     """``--train-backbone --train-only backbone.trunk._blocks.15 --train-only boundary_head``: the
     backbone's last block and the boundary head change, nothing else."""

@@ -11,6 +11,7 @@ from gprcli.errors import InputError
 from gprcli.geometry.equirect import column_centres, depth_to_points
 from gprcli.layout.depth import horizon_depth_from_boundaries
 from gprcli.layout.edges import layout_edge_kinds
+from gprcli.layout.openings import OpeningConfig
 from gprcli.layout.polygon import manhattan_polygon, raw_polygon
 from gprcli.layout.walls import WallConfig, WallFit, fit_walls
 
@@ -72,6 +73,8 @@ class LayoutConfig:
         merge: Manhattan walls parallel and closer than this fraction of the room's size are one wall.
         max_depth: horizon depths beyond this (camera heights) are clamped: a boundary at the horizon
             means "very far", not infinity.
+        openings: where a view's boundary runs on through an opening, with a network that has an open
+            boundary head (:func:`gprcli.layout.openings.through_openings`).
     """
 
     polygon: str = "walls"
@@ -80,6 +83,7 @@ class LayoutConfig:
     simplify: float = 0.03
     merge: float = 0.04
     max_depth: float = 30.0
+    openings: OpeningConfig = OpeningConfig()
 
     def __post_init__(self):
         if self.polygon not in POLYGONS:

@@ -80,6 +80,12 @@ class ModelConfig:
         d_model, nhead, num_encoder_layers, num_decoder_layers, dim_feedforward, dropout: transformer.
         num_queries: N, query columns per view, u_i = (i + 0.5) / N.
         image_height, image_width: the input size the network is trained for (W = 2 H, multiples of 32).
+        open_boundary: a second boundary head, for the boundary of the space seen through an opening
+            (ZInD's visible layout runs on through openings and stops at doors; the first head closes every
+            opening). See :mod:`gprcli.layout.openings`.
+        open_layers: the open boundary's own copies of the last this many decoder layers (and of the
+            decoder's norm): its branch leaves the shared decoder there; 0: the head reads the shared
+            decoded queries.
     """
 
     backbone: str = "efficientnet-lite0"
@@ -100,6 +106,8 @@ class ModelConfig:
     num_queries: int = 256
     image_height: int = 256
     image_width: int = 512
+    open_boundary: bool = False
+    open_layers: int = 0
 
     def __post_init__(self) -> None:
         if self.query_init not in ("column", "zeros"):
@@ -113,6 +121,9 @@ class ModelConfig:
         if self.d_model <= 0 or self.d_model % 4 or self.d_model % self.nhead:
             raise InputError(f"model config: d_model ({self.d_model}) must be a positive multiple of 4 and of "
                              f"nhead ({self.nhead})")
+        if not 0 <= self.open_layers <= self.num_decoder_layers or (self.open_layers and not self.open_boundary):
+            raise InputError(f"model config: open_layers must be in [0, num_decoder_layers] and needs "
+                             f"open_boundary, got {self.open_layers}")
         for name in ("nhead", "num_decoder_layers", "dim_feedforward", "num_queries"):
             if getattr(self, name) < 1:
                 raise InputError(f"model config: {name} must be >= 1, got {getattr(self, name)}")
@@ -271,6 +282,8 @@ class QueryOutputs:
     correspondence_vec: torch.Tensor  # (B, M, 2) raw (cos, sin) of 2 pi correspondence, not normalised
     covisibility_logit: torch.Tensor
     match_logits: torch.Tensor | None = None  # (B, M, w) matching head: scores of the other view's columns
+    open_ceiling_v: torch.Tensor | None = None  # the open boundary head's (config.open_boundary)
+    open_floor_v: torch.Tensor | None = None
 
 
 @dataclass(frozen=True)
@@ -290,6 +303,8 @@ class PredictionTensors:
         correspondence_vec: (B, 2, N, 2) the raw (cos, sin) head output behind ``correspondence``.
         match_logits: (B, 2, N, w) with the matching head: the scores of the other view's w token
             columns, at ``match_u`` (w,); None with the regression head.
+        open_ceiling_v, open_floor_v: (B, 2, N) the boundary through openings
+            (``ModelConfig.open_boundary``), else None.
     """
 
     u: torch.Tensor
@@ -303,6 +318,8 @@ class PredictionTensors:
     correspondence_vec: torch.Tensor
     match_logits: torch.Tensor | None = None
     match_u: torch.Tensor | None = None
+    open_ceiling_v: torch.Tensor | None = None
+    open_floor_v: torch.Tensor | None = None
 
     @property
     def covisibility(self) -> torch.Tensor:
@@ -317,8 +334,11 @@ class PredictionTensors:
 
         u, cv, fv, co, cov = (np_(t) for t in (self.u, self.ceiling_v, self.floor_v, self.correspondence,
                                                 self.covisibility))
+        oc, of = ((None, None) if self.open_floor_v is None
+                  else (np_(self.open_ceiling_v), np_(self.open_floor_v)))
         return [Prediction(u=u.copy(), ceiling_v=cv[b], floor_v=fv[b], correspondence=co[b],
-                           covisibility=cov[b]) for b in range(cv.shape[0])]
+                           covisibility=cov[b], open_ceiling_v=None if oc is None else oc[b],
+                           open_floor_v=None if of is None else of[b]) for b in range(cv.shape[0])]
 
 
 # --------------------------------------------------------------------------------------------------
@@ -353,6 +373,11 @@ class GPRNet(nn.Module):
                                      for _ in range(config.num_decoder_layers))
         self.decoder_norm = nn.LayerNorm(d)
         self.boundary_head = MLP(d, d, 2)
+        self.open_boundary_head = MLP(d, d, 2) if config.open_boundary else None
+        if config.open_boundary and config.open_layers:
+            self.open_decoder = nn.ModuleList(DecoderLayer(d, config.nhead, config.dim_feedforward, config.dropout)
+                                              for _ in range(config.open_layers))
+            self.open_decoder_norm = nn.LayerNorm(d)
         self.correspondence_head = MLP(d, d, 2) if config.correspondence_head == "regression" else None
         if config.query_init == "column":
             rows = config.image_height // self.backbone.stride
@@ -455,10 +480,22 @@ class GPRNet(nn.Module):
             tgt = self.query_from_column(self._own_columns(memory, query_u, view_t))
         else:
             tgt = torch.zeros_like(query_pos)
-        for layer in self.decoder:
+        branch = len(self.decoder) - self.config.open_layers
+        for i, layer in enumerate(self.decoder):
+            if i == branch:
+                shared = tgt
             tgt = layer(tgt, query_pos, memory.tokens, memory.pos)
         tgt = self.decoder_norm(tgt)
         boundary = torch.sigmoid(self.boundary_head(tgt))
+        opened = None
+        if self.open_boundary_head is not None:
+            if self.config.open_layers:
+                for layer in self.open_decoder:
+                    shared = layer(shared, query_pos, memory.tokens, memory.pos)
+                shared = self.open_decoder_norm(shared)
+            else:
+                shared = tgt
+            opened = torch.sigmoid(self.open_boundary_head(shared))
         if self.correspondence_head is not None:
             vec = self.correspondence_head(tgt)
             corr = equirect.wrap_u(torch.atan2(vec[..., 1], vec[..., 0]) / (2.0 * math.pi))
@@ -466,7 +503,9 @@ class GPRNet(nn.Module):
             vec, corr, logits = self._match(memory, tgt, view_t)
         return QueryOutputs(ceiling_v=-boundary[..., 0], floor_v=boundary[..., 1], correspondence=corr,
                             correspondence_vec=vec, covisibility_logit=self.covisibility_head(tgt)[..., 0],
-                            match_logits=None if self.correspondence_head is not None else logits)
+                            match_logits=None if self.correspondence_head is not None else logits,
+                            open_ceiling_v=None if opened is None else -opened[..., 0],
+                            open_floor_v=None if opened is None else opened[..., 1])
 
     def _own_columns(self, memory: Memory, query_u: torch.Tensor, view: torch.Tensor) -> torch.Tensor:
         """(B, M, h d) the encoded token column of each query's own view at u, linearly interpolated
@@ -534,13 +573,34 @@ class GPRNet(nn.Module):
             ceiling_depth=equirect.boundary_v_to_depth(ceiling_v, (height - 1.0)[..., None]),
             correspondence_vec=split(out.correspondence_vec),
             match_logits=None if out.match_logits is None else split(out.match_logits),
-            match_u=None if out.match_logits is None else self.match_u(memory.width))
+            match_u=None if out.match_logits is None else self.match_u(memory.width),
+            open_ceiling_v=None if out.open_ceiling_v is None else split(out.open_ceiling_v),
+            open_floor_v=None if out.open_floor_v is None else split(out.open_floor_v))
 
     def forward(self, image_a: torch.Tensor, image_b: torch.Tensor,
                 query_u: torch.Tensor | None = None) -> PredictionTensors:
         """Two panorama batches (B, 3, H, W), RGB in [0, 1] -> :class:`PredictionTensors` at ``query_u``
         (default: the config's N column centres)."""
         return self.decode_columns(self.encode(image_a, image_b), query_u)
+
+
+def with_open_boundary(model: GPRNet, layers: int = 0) -> GPRNet:
+    """``model`` with an open boundary head (``ModelConfig.open_boundary``, with ``layers`` decoder layers
+    of its own) added, started as a copy of the closed boundary's head, last decoder layers and norm: through
+    a wall the two boundaries are one, so training learns where they part."""
+    if model.open_boundary_head is not None:
+        return model
+    config = dataclasses.replace(model.config, open_boundary=True, open_layers=layers)
+    grown = GPRNet(config, load_pretrained=False)
+    result = grown.load_state_dict(model.state_dict(), strict=False)
+    if result.unexpected_keys or any(not key.startswith("open_") for key in result.missing_keys):
+        raise InputError(f"with_open_boundary: the model's weights do not fit ({result})")
+    grown.open_boundary_head.load_state_dict(model.boundary_head.state_dict())
+    if layers:
+        for own, shared in zip(grown.open_decoder, model.decoder[-layers:], strict=True):
+            own.load_state_dict(shared.state_dict())
+        grown.open_decoder_norm.load_state_dict(model.decoder_norm.state_dict())
+    return grown.to(next(model.parameters()).device)
 
 
 def build_model(config: ModelConfig | None = None, *, load_pretrained: bool = True) -> GPRNet:

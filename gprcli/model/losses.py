@@ -229,6 +229,10 @@ def gprnet_losses(pred: PredictionTensors, targets: Targets, cycle_back: torch.T
         total = total + config.cycle_weight * (terms["cycle_a"] + terms["cycle_b"])
     if use_match:
         total = total + config.match_weight * terms["match"]
+    if pred.open_floor_v is not None:  # the open boundary head learns the same targets: the visible layout
+        opened = depth_losses(pred.open_ceiling_v, pred.open_floor_v, targets)
+        terms["open_depth_floor"], terms["open_depth_ceiling"] = opened["depth_floor"], opened["depth_ceiling"]
+        total = total + config.depth_weight * (opened["depth_floor"] + opened["depth_ceiling"])
     terms["total"] = total
     return terms
 

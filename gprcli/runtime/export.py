@@ -6,7 +6,8 @@ onnxscript: the ``export`` extra).
 - ``<weights stem>.backbone.onnx``: one panorama (1, 3, H, W) at the network's input size -> its
   backbone map (1, C, h, w), what :meth:`gprcli.estimate.Estimator.view_maps` keeps per view;
 - ``<weights stem>.pair.onnx``: both views' maps -> the per-column ceiling and floor boundaries,
-  correspondence and covisibility logit (1, 2, N) at the config's N column centres;
+  correspondence and covisibility logit (1, 2, N) at the config's N column centres, and the open boundary
+  (``ModelConfig.open_boundary``) where the network has one;
 - ``appearance-lite0.onnx`` (once, not per checkpoint): the ImageNet EfficientNet-Lite0 of the appearance
   cue (:func:`gprcli.runtime.torch_network.describer`), a panorama at the cue's width -> its features.
 
@@ -29,6 +30,7 @@ import numpy as np
 
 from gprcli.runtime.files import (
     CONFIG_KEY,
+    OPEN_OUTPUTS,
     PAIR_OUTPUTS,
     PART_KEY,
     SHA_KEY,
@@ -118,13 +120,15 @@ def export_network(weights: str | os.PathLike, out_dir: str | os.PathLike | None
     maps_b = torch.roll(maps_a, 3, dims=-1) * 0.5
     _export(model.backbone, (image,), ["image"], ["maps"], paths["backbone"],
             {**metadata, PART_KEY: "backbone"})
-    _export(pair_part(model), (maps_a, maps_b), ["maps_a", "maps_b"], list(PAIR_OUTPUTS), paths["pair"],
+    outputs = list(PAIR_OUTPUTS) + (list(OPEN_OUTPUTS) if model.config.open_boundary else [])
+    _export(pair_part(model), (maps_a, maps_b), ["maps_a", "maps_b"], outputs, paths["pair"],
             {**metadata, PART_KEY: "pair"})
     return paths
 
 
 def pair_part(model):
-    """GPR-Net after the backbone, as a module: both views' maps -> the :data:`PAIR_OUTPUTS` (1, 2, N)."""
+    """GPR-Net after the backbone, as a module: both views' maps -> the :data:`PAIR_OUTPUTS` (1, 2, N),
+    then the :data:`OPEN_OUTPUTS` where the network has an open boundary head."""
     from torch import nn
 
     class PairPart(nn.Module):
@@ -134,7 +138,8 @@ def pair_part(model):
 
         def forward(self, maps_a, maps_b):
             out = self.model.decode_columns(self.model.encode_features(maps_a, maps_b))
-            return out.ceiling_v, out.floor_v, out.correspondence, out.covisibility_logit
+            outputs = (out.ceiling_v, out.floor_v, out.correspondence, out.covisibility_logit)
+            return outputs if out.open_floor_v is None else (*outputs, out.open_ceiling_v, out.open_floor_v)
 
     return PairPart(model).eval()
 

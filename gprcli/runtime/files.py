@@ -13,6 +13,7 @@ SHA_KEY = "gprcli.sha256"
 CONFIG_KEY = "gprcli.config"
 PARTS = ("backbone", "pair")
 PAIR_OUTPUTS = ("ceiling_v", "floor_v", "correspondence", "covisibility_logit")
+OPEN_OUTPUTS = ("open_ceiling_v", "open_floor_v")  # a network with an open boundary head has these too
 APPEARANCE_NAME = "appearance-lite0.onnx"
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from gprcli.errors import InputError
 from gprcli.geometry.equirect import column_centres
-from gprcli.runtime.files import PAIR_OUTPUTS, PART_KEY, SHA_KEY, file_sha256, part_paths
+from gprcli.runtime.files import OPEN_OUTPUTS, PAIR_OUTPUTS, PART_KEY, SHA_KEY, file_sha256, part_paths
 from gprcli.types import Prediction
 
 
@@ -78,6 +78,8 @@ class OnnxNetwork:
         self.input_size = (int(width), int(height))
         columns = self.pair.get_outputs()[0].shape[-1]
         self.u = column_centres(int(columns))
+        names = {out.name for out in self.pair.get_outputs()}
+        self.outputs = list(PAIR_OUTPUTS) + [name for name in OPEN_OUTPUTS if name in names]
 
     def backbone_maps(self, image: np.ndarray) -> np.ndarray:
         """One panorama (H, W, 3) RGB in [0, 1] at :attr:`input_size` -> its backbone map (1, C, h, w)."""
@@ -91,10 +93,12 @@ class OnnxNetwork:
 
     def predict_from_maps(self, maps_a: np.ndarray, maps_b: np.ndarray) -> Prediction:
         """Both views' :meth:`backbone_maps` -> the pair's :class:`~gprcli.types.Prediction` (float64)."""
-        outputs = self.pair.run(list(PAIR_OUTPUTS), {"maps_a": maps_a, "maps_b": maps_b})
-        ceiling, floor, corr, logit = (out[0].astype(np.float64) for out in outputs)
+        outputs = self.pair.run(self.outputs, {"maps_a": maps_a, "maps_b": maps_b})
+        ceiling, floor, corr, logit, *opened = (out[0].astype(np.float64) for out in outputs)
+        open_ceiling, open_floor = opened or (None, None)
         return Prediction(u=self.u.copy(), ceiling_v=ceiling, floor_v=floor, correspondence=corr,
-                          covisibility=1.0 / (1.0 + np.exp(-logit)))
+                          covisibility=1.0 / (1.0 + np.exp(-logit)), open_ceiling_v=open_ceiling,
+                          open_floor_v=open_floor)
 
 
 class OnnxDescriber:

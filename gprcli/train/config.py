@@ -49,8 +49,9 @@ class TrainConfig:
             while every column is still trained over the steps.
         feature_cache: a folder that keeps the frozen backbone's feature maps across runs ("" : memory
             only); every training panorama's maps are computed once, up front, in batches.
-        init: start from this checkpoint's weights (its model config replaces ``model``), with a fresh
-            optimiser and step count (unlike ``--resume``).
+        init: start from this checkpoint's weights (its model config replaces ``model``, but for
+            ``open_boundary``, which adds that head to a checkpoint without it: a copy of its boundary
+            head), with a fresh optimiser and step count (unlike ``--resume``).
         train_only: names of the network's parts (its attributes, e.g. ``"boundary_head"``, or dotted paths
             below them, :func:`freeze_all_but`) that train, with the last ``backbone_blocks``; every other
             weight stays as initialised (empty: all but a frozen backbone train). With

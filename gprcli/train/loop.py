@@ -18,7 +18,7 @@ from gprcli.atomic import atomic_path, write_text
 from gprcli.data.zind import Pair
 from gprcli.errors import InputError
 from gprcli.model.checkpoint import load_checkpoint, save_checkpoint
-from gprcli.model.gprnet import GPRNet, ModelConfig
+from gprcli.model.gprnet import GPRNet, ModelConfig, with_open_boundary
 from gprcli.model.losses import LossConfig
 from gprcli.train.config import TrainConfig
 from gprcli.train.data import FeatureBank, PairDataset, collate, feature_batch, split_pairs
@@ -79,6 +79,9 @@ def train(
         if not Path(config.init).exists():
             raise InputError(f"--init: {config.init} does not exist")
         model, model_config, _ = load_checkpoint(config.init)
+        if config.model.get("open_boundary") and not model_config.open_boundary:
+            model = with_open_boundary(model, int(config.model.get("open_layers", 0)))
+            model_config = model.config
     else:
         model_config = ModelConfig.from_dict(config.model)
         model = GPRNet(model_config)
@@ -164,6 +167,8 @@ def train(
                     )
                     _append(log_file, {"step": step, "pairs_per_s": rate, **values})
                 if step % config.val_every == 0 or step == config.steps:
+                    if dist.main:
+                        save()  # a validation that fails loses no steps
                     metrics = validate(model, val_pairs) if val_pairs else {}
                     _append(log_file, {"step": step, "val": metrics})
                     log.info("step %d validation: %s", step, metrics)

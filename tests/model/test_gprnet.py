@@ -149,6 +149,28 @@ def test_predict_returns_numpy_prediction_and_restores_mode():
         predict(net, image_a[..., :1], image_b)
 
 
+@pytest.mark.parametrize("layers", [0, 1])
+def test_an_added_open_boundary_head_starts_as_the_boundary_head(model, layers):
+    """``with_open_boundary`` keeps every weight and starts the new head (and its own last decoder layer)
+    as a copy: the same boundaries; the open head's outputs reach the numpy prediction, and a swap
+    exchanges them with the views."""
+    from gprcli.model.gprnet import with_open_boundary
+
+    grown = with_open_boundary(model, layers).eval()
+    assert grown.config.open_boundary and grown.config.open_layers == layers and not model.config.open_boundary
+    a, b = _images(1)
+    with torch.no_grad():
+        out, before = grown(a, b), model(a, b)
+        assert torch.equal(out.floor_v, before.floor_v) and torch.equal(out.open_floor_v, out.floor_v)
+        assert torch.equal(out.open_ceiling_v, out.ceiling_v)
+        grown.open_boundary_head.layers[-1].bias.add_(1.0)
+        moved = grown(a, b)
+    assert torch.equal(moved.floor_v, before.floor_v) and not torch.equal(moved.open_floor_v, before.floor_v)
+    pred = predict(grown, a[0], b[0])
+    np.testing.assert_array_equal(pred.swapped().open_floor_v, pred.open_floor_v[::-1])
+    assert predict(model, a[0], b[0]).open_floor_v is None
+
+
 def test_frozen_backbone_batchnorm_stays_in_eval_mode():
     net = GPRNet(ModelConfig(**TINY)).train()
     bns = [m for m in net.backbone.modules() if isinstance(m, torch.nn.BatchNorm2d)]

@@ -1,11 +1,14 @@
 """Benchmark: the structure cue's weight, by kind of pair (same or across partial rooms).
 
-``python bench/structure.py --data ROOT --weights-list 0 4 8 [--per-kind N] [--csv-prefix P]``
+``python bench/structure.py --data ROOT --weights-list 0 4 8 [--landmarks doors|corners|both] [--per-kind N]
+[--csv-prefix P]``
 runs ``gpr eval``'s chain (:func:`gprcli.evaluate.evaluate`, method ``auto``) on the pairs of ROOT once
 per structure weight (:attr:`gprcli.registration.verifier.VerifierConfig.structure_weight`: what one door,
 window or opening of B laid on one of A is worth, in SIFT inliers; 0 is the cue off) and prints, per
 weight and kind of pair, how many pairs there are, how many it answers at the default confidence and how
 many answers are right (rotation and translation direction within 10 deg), with R-mAA@10 and T-mAA@10.
+``--landmarks`` chooses them: the detected doors and windows (``doors``, the default), each view's real
+corners (``corners``: :func:`gprcli.registration.structure.corner_landmarks`, no detector), or both.
 
 Choose the weight here on synthetic validation pairs, then confirm on the real ones.
 """
@@ -26,6 +29,7 @@ def main() -> None:
     parser.add_argument("--weights-list", type=float, nargs="+", default=[0.0, 4.0, 8.0])
     parser.add_argument("--per-kind", type=int, default=None,
                         help="the first N pairs of each kind (same and across partial rooms)")
+    parser.add_argument("--landmarks", choices=("doors", "corners", "both"), default="doors")
     parser.add_argument("--csv-prefix", default=None, help="write each weight's per-pair CSV as PREFIX<w>.csv")
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
@@ -35,6 +39,7 @@ def main() -> None:
     from gprcli.evaluate import evaluate, write_csv
     from gprcli.layout import LayoutConfig
     from gprcli.metrics import PAIR_KINDS, aggregate, answering_by_kind
+    from gprcli.registration.structure import StructureConfig
     from gprcli.registration.verifier import VerifierConfig
 
     pairs = find_pairs(load_root(Path(args.data)))
@@ -47,7 +52,9 @@ def main() -> None:
     print(f"{'weight':>6s} {'kind':22s} {'pairs':>5s} {'answered':>8s} {'right':>5s} {'R-mAA@10':>8s} "
           f"{'T-mAA@10':>8s}")
     for weight in args.weights_list:
-        config = dataclasses.replace(VerifierConfig(), structure_weight=weight)
+        structure = StructureConfig(kinds=() if args.landmarks == "corners" else StructureConfig().kinds,
+                                    corners=args.landmarks != "doors")
+        config = dataclasses.replace(VerifierConfig(), structure_weight=weight, structure=structure)
         estimator = Estimator("auto", None, LayoutConfig(), verifier_config=config)
         results = evaluate(pairs, "auto", estimator=estimator)
         if args.csv_prefix:

@@ -353,10 +353,10 @@ class Estimator:
         if any(f is None for f in frames):
             frames = None
         structure = self.method != "gprnet" and self.verifier_config.structure_weight > 0
-        if structure:
+        if structure and self.verifier_config.structure.kinds:
             raw, found = self.predict_and_detect(image_a, image_b)
         else:
-            raw = self.predict(image_a, image_b)
+            raw, found = self.predict(image_a, image_b), ([], [])
         network = estimate_refined(raw, self.refined(raw, full_a, full_b), self.layout_config,
                                    self.ransac_config, frames)
         prediction = network.prediction
@@ -386,9 +386,12 @@ class Estimator:
                                          network_translation=False)
         marks = None
         if structure:
-            from gprcli.registration.structure import landmarks
+            from gprcli.registration.structure import corner_landmarks, landmarks
 
-            marks = (landmarks(found[0], config.structure), landmarks(found[1], config.structure))
+            marks = tuple(landmarks(found[k], config.structure) for k in range(2))
+            if config.structure.corners:
+                marks = tuple(m + corner_landmarks(layout.polygon, layout.edge_kinds)
+                              for m, layout in zip(marks, (layout_a, layout_b), strict=True))
         registration = verify(layout_a, layout_b, prediction, wall_frames, matches, proposals, config,
                               self.ransac_config, self.method, vote,
                               lambda: self.appearance.similarity(full_a, full_b), marks)

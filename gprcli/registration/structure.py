@@ -14,6 +14,11 @@ same way).
 
 Two views on the same side of a door see its ends in the same order of u (:func:`gprcli.wdo.targets.ordered_ends`),
 so end is matched with end.
+
+Corners are landmarks too (:func:`corner_landmarks`): where two walls of a view's plan meet, the corner
+and its two walls' directions are the same from any viewpoint that sees both walls. A corner landmark's
+"ends" are two points ``CORNER_ARM`` along its two walls from the corner, in the plan's counter-clockwise
+order, so two corners coincide only where their positions and their walls' directions agree.
 """
 
 from __future__ import annotations
@@ -55,7 +60,13 @@ class StructureConfig:
         kinds: the kinds of detection that are landmarks. Openings are not: ZInD draws many of them across
             open floor, where nothing in the image marks their ends, and the detector finds 1 of the 23
             in the 21 shared real views and a third of the synthetic validation views' (``python
-            bench/wdo.py --data ../shared/zind_sample``; ``runs/wdo_v1``'s log).
+            bench/wdo.py --data ../shared/zind_sample``; ``runs/wdo_v1``'s log). Empty: no detector runs.
+        corners: each view's real corners are landmarks too (:func:`corner_landmarks`). Off: on 50 + 50
+            ``homes_val2`` pairs, corners alone at weight 3 answer 18 pairs across partial rooms, 8 of them
+            right, against 13 and 8 with the cue off, and at 6, 21 and 7 (``python bench/structure.py
+            --data homes_val2 --per-kind 50 --weights-list 0 3 6 --landmarks corners``, before
+            ``VerifierConfig.layouts_only_margin``): rooms of rectangles share corners under wrong poses
+            as well.
     """
 
     min_score: float = 0.5
@@ -64,6 +75,33 @@ class StructureConfig:
     min_support: int = 2
     max_length: float = 12.0
     kinds: tuple[str, ...] = ("door", "window")
+    corners: bool = False
+
+
+CORNER_ARM = 0.3  # camera heights along each wall from a corner: the corner landmark's two "ends"
+
+
+def corner_landmarks(polygon: np.ndarray, kinds: tuple[str, ...]) -> list[Landmark]:
+    """A view's real corners as landmarks: the vertices of its plan ``polygon`` (K, 2) where two walls
+    meet (``kinds``: each edge's, :attr:`gprcli.layout.view.Layout.edge_kinds`; edge i runs from vertex i
+    to i + 1), each with points ``CORNER_ARM`` along the wall before and the wall after it, the polygon
+    taken counter-clockwise."""
+    polygon = np.asarray(polygon, dtype=np.float64)
+    k = len(polygon)
+    if k < 3 or len(kinds) != k:
+        return []
+    x, z = polygon[:, 0], polygon[:, 1]
+    order = 1 if float(np.dot(x, np.roll(z, -1)) - np.dot(z, np.roll(x, -1))) > 0 else -1
+    out = []
+    for i in range(k):
+        before, after = (i - 1) % k, i  # the edges into and out of vertex i
+        if kinds[before] != "wall" or kinds[after] != "wall":
+            continue
+        p = polygon[i]
+        neighbours = (polygon[(i - order) % k], polygon[(i + order) % k])
+        arms = [p + CORNER_ARM * (q - p) / max(float(np.linalg.norm(q - p)), 1e-9) for q in neighbours]
+        out.append(Landmark("corner", np.stack(arms), 1.0))
+    return out
 
 
 def landmarks(segments: list[Segment], config: StructureConfig = StructureConfig()) -> list[Landmark]:

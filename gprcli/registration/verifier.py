@@ -67,7 +67,17 @@ class VerifierConfig:
         bearing, hypotheses: settings of those parts.
         min_bearing_inliers: fewer SIFT inliers leave a hypothesis the network's translation direction.
         require_evidence: fail a pair whose best pose fewer than ``min_bearing_inliers`` SIFT matches fit,
-            unless its layouts prove consistent (best agreement at least ``consistency[0]``).
+            unless its layouts prove consistent (best agreement at least ``consistency[0]``) and decide
+            the rotation by a margin of at least ``layouts_only_margin``.
+        layouts_only_margin: where no image evidence supports the best pose, the layouts alone must prefer
+            its rotation by this margin over the best other one (in SIFT inliers, :func:`choose`): rooms
+            of rectangles fit each other at more than one multiple of 90 deg. Chosen on the homes world's
+            validation pairs (``python bench/answers.py --data homes_val2 --per-kind 50``): of the answers
+            whose best pose fewer than 5 SIFT matches fit, the right one (within one partial room) had a
+            margin of 31.7 and the wrong one (across partial rooms, a quarter turn off) 11.3. The 200 +
+            200 ``homes_test`` pairs lose 12 wrong answers to it and no right one (``python
+            bench/structure.py --data homes_test --per-kind 200 --weights-list 0``); the 18 real pairs
+            and the 100 synthetic test pairs give the same results as without it.
         length_candidates: translation lengths tried along the bearing direction
             (:func:`~gprcli.registration.outline.best_length_along`).
         near_window_deg: the bearings' best direction is also searched this far either side of the
@@ -110,6 +120,7 @@ class VerifierConfig:
     hypotheses: HypothesisConfig = field(default_factory=HypothesisConfig)
     min_bearing_inliers: int = 5
     require_evidence: bool = True
+    layouts_only_margin: float = 20.0
     length_candidates: int = 40
     near_window_deg: float = 20.0
     network_translation: bool = True
@@ -433,6 +444,12 @@ def verify(
             and not structured):
         reason = (f"the images share too little evidence: {winner.bearing_inliers} of {tentative} SIFT matches fit "
                   f"the best pose ({config.min_bearing_inliers} needed) and the layouts do not fit each other")
+        return Registration.failed(reason, method, tentative, **extra)
+    if (config.require_evidence and winner.bearing_inliers < config.min_bearing_inliers and not structured
+            and margin < config.layouts_only_margin):
+        reason = (f"only the layouts support the best pose ({winner.bearing_inliers} of {tentative} SIFT matches "
+                  f"fit it) and they do not decide its rotation: margin {margin:.1f} < "
+                  f"{config.layouts_only_margin:g}")
         return Registration.failed(reason, method, tentative, **extra)
     value, looks = confidence(margin, appearance, config)
     extra.update(verifier_confidence=value, appearance_similarity=looks)

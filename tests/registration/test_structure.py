@@ -3,9 +3,11 @@ import pytest
 
 from gprcli.geometry.pose import Pose
 from gprcli.registration.structure import (
+    CORNER_ARM,
     Landmark,
     StructureConfig,
     best_translation,
+    corner_landmarks,
     landmark_matches,
     landmarks,
 )
@@ -58,3 +60,38 @@ def test_landmarks_keep_confident_doors_and_windows_with_end_points():
     (mark,) = landmarks(segments)
     assert mark.kind == "door" and np.array_equal(mark.ends, door) and mark.width == pytest.approx(1.0)
     assert StructureConfig().min_score == 0.5 and StructureConfig().kinds == ("door", "window")
+
+
+L_ROOM = np.array([[-2.0, -1.5], [3.0, -1.5], [3.0, 1.0], [0.5, 1.0], [0.5, 2.5], [-2.0, 2.5]])
+
+
+def test_corners_of_walls_are_landmarks_with_their_walls_directions():
+    """Every vertex between two walls is a corner landmark, its two points along its walls; a vertex next
+    to an occlusion is not; the polygon's orientation does not matter."""
+    kinds = ("wall",) * 6
+    corners = corner_landmarks(L_ROOM, kinds)
+    assert len(corners) == 6 and all(c.kind == "corner" for c in corners)
+    first = corners[0].ends  # at (-2, -1.5): the wall from (-2, 2.5) arrives, the one to (3, -1.5) leaves
+    np.testing.assert_allclose(first, [[-2.0, -1.5 + CORNER_ARM], [-2.0 + CORNER_ARM, -1.5]])
+    reverse = corner_landmarks(L_ROOM[::-1], kinds)
+    assert sorted(map(lambda c: tuple(np.round(c.ends.ravel(), 9)), reverse)) == sorted(
+        map(lambda c: tuple(np.round(c.ends.ravel(), 9)), corners))
+    occluded = corner_landmarks(L_ROOM, ("wall", "wall", "occlusion", "wall", "wall", "wall"))
+    assert len(occluded) == 4  # vertices 2 and 3 each touch the occlusion
+    assert corner_landmarks(L_ROOM, kinds[:5]) == []
+
+
+def test_corners_give_the_translation_under_the_right_rotation_only():
+    """B sees the room from elsewhere: its corners, laid by the true pose, land on A's; the translation
+    that the most corners agree on is the pose's; a quarter turn off, an L room's corners agree two at a time
+    at most (corners alone leave the multiple of 90 deg to the other cues)."""
+    truth = Pose(30.0, (1.2, -0.7))
+    seen_from_b = truth.inverse().apply(L_ROOM)
+    a = corner_landmarks(L_ROOM, ("wall",) * 6)
+    b = corner_landmarks(seen_from_b, ("wall",) * 6)
+    assert len(landmark_matches(truth, a, b)) == 6
+    pose, support = best_translation(30.0, a, b)
+    assert support == 6
+    np.testing.assert_allclose(pose.t, truth.t, atol=1e-9)
+    assert best_translation(120.0, a, b)[1] == 2
+    assert best_translation(75.0, a, b) is None

@@ -178,6 +178,11 @@ def test_without_matches_the_layouts_choose_among_the_wall_multiples():
     np.testing.assert_allclose(reg.a_from_b.t, L_GT.t, atol=0.01)
     strict = VerifierConfig(consistency=(1.01, 1.02))  # layouts never trusted: no evidence left
     assert not verify(layout_a, layout_b, pred, frames, None, config=strict).ok
+    # The L room's layouts decide the rotation by far; a margin they must beat refuses the pose.
+    assert reg.extra["margin"] >= VerifierConfig().layouts_only_margin
+    margin = reg.extra["margin"]
+    refused = verify(layout_a, layout_b, pred, frames, None, config=VerifierConfig(layouts_only_margin=margin + 1))
+    assert not refused.ok and refused.reason.startswith("only the layouts support the best pose (0 of 0 SIFT")
 
 
 def test_network_vote_ramps_with_the_networks_own_confidence():

@@ -32,15 +32,14 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    from gprcli.data.zind import find_pairs, load_root
+    from gprcli.data.zind import find_pairs, first_of_each_kind, load_root
     from gprcli.estimate import Estimator
     from gprcli.metrics import rotation_error_deg, translation_error_deg
     from gprcli.pipeline import DecodedViews
 
     pairs = find_pairs(load_root(Path(args.data)))
     if args.per_kind is not None:
-        pairs = ([p for p in pairs if p.same_partial_room][: args.per_kind]
-                 + [p for p in pairs if not p.same_partial_room][: args.per_kind])
+        pairs = first_of_each_kind(pairs, args.per_kind)
     if not pairs:
         sys.exit(f"{args.data}: no pairs")
     estimator = Estimator("auto")

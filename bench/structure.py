@@ -34,7 +34,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    from gprcli.data.zind import find_pairs, load_root
+    from gprcli.data.zind import find_pairs, first_of_each_kind, load_root
     from gprcli.estimate import Estimator
     from gprcli.evaluate import evaluate, write_csv
     from gprcli.layout import LayoutConfig
@@ -44,8 +44,7 @@ def main() -> None:
 
     pairs = find_pairs(load_root(Path(args.data)))
     if args.per_kind is not None:
-        pairs = ([p for p in pairs if p.same_partial_room][: args.per_kind]
-                 + [p for p in pairs if not p.same_partial_room][: args.per_kind])
+        pairs = first_of_each_kind(pairs, args.per_kind)
     if not pairs:
         sys.exit(f"{args.data}: no pairs")
     print(f"python bench/structure.py {' '.join(sys.argv[1:])}   ({len(pairs)} pairs)")

@@ -183,6 +183,11 @@ def find_pairs(panos: list[Panorama]) -> list[Pair]:
     return pairs
 
 
+def first_of_each_kind(pairs: list[Pair], n: int) -> list[Pair]:
+    """The first ``n`` pairs within one partial room, then the first ``n`` across partial rooms."""
+    return ([p for p in pairs if p.same_partial_room][:n] + [p for p in pairs if not p.same_partial_room][:n])
+
+
 def _natural(s: str) -> tuple:
     return tuple(int(t) if t.isdigit() else t for t in re.split(r"(\d+)", s))
 

@@ -13,6 +13,7 @@ import pytest
 from gprcli.data.zind import (
     Panorama,
     find_pairs,
+    first_of_each_kind,
     gt_pose,
     load_root,
     load_tour,
@@ -89,6 +90,15 @@ def test_gt_pose_maps_layout_complete_for_every_sample_pair(sample):
         np.testing.assert_allclose(moved, pair.a.layout_complete, atol=1e-9, err_msg=pair.key)
         np.testing.assert_allclose(pair.a_from_b.inverse().apply(pair.a.layout_complete),
                                    pair.b.layout_complete, atol=1e-9, err_msg=pair.key)
+
+
+def test_first_of_each_kind_keeps_the_order_within_each_kind(sample):
+    pairs = find_pairs(sample)
+    chosen = first_of_each_kind(pairs, 3)
+    same = [p for p in pairs if p.same_partial_room]
+    across = [p for p in pairs if not p.same_partial_room]
+    assert chosen == same[:3] + across[:3]
+    assert first_of_each_kind(pairs, 1000) == same + across
 
 
 def test_gt_pose_known_value_pano_14_to_15(sample):

@@ -8,7 +8,7 @@ open doors do not look enough like real ones.
 
 :func:`through_openings` keeps the closed boundary but for the runs of columns where the open boundary
 lies farther and the gap it runs through, measured on the closed boundary across the run, is wider than a
-door (``OpeningConfig.min_width``): a door is under a metre wide from any viewpoint, where the openings
+door (``OpeningConfig.min_width``): a door's width is the same from any viewpoint, and the openings
 that join spaces into one room are mostly wider.
 """
 
@@ -29,11 +29,14 @@ class OpeningConfig:
 
     Attributes:
         farther: a column looks through a gap where the open boundary's floor depth exceeds the closed
-            one's by this factor.
+            one's by this factor (not tuned).
         min_width: a gap at most this wide (camera heights) is taken for a door and stays closed. The
-            homes world's doors are 0.7 to 0.95 m wide and its openings 0.9 to 3.2 m, at camera heights of
-            about 1.5 m; ZInD's interior doors are about 0.8 m.
-        min_columns: runs of fewer columns (of 256) are noise.
+            homes world places doors 0.7 to 0.95 m wide and openings 0.9 to 3.2 m
+            (``gprcli/data/synth/homes.py``). On its 150 validation views with ``runs/openbranch_v1``,
+            gaps opened from 0, 0.65, 0.8 and 1 camera heights up gave 2D IoU 0.742, 0.741, 0.739 and
+            0.718 (``python bench/openings.py --data homes_val2 --weights W``): 0.65 keeps the doors closed
+            at no cost there.
+        min_columns: runs of fewer columns (of 256) are noise (not tuned).
     """
 
     farther: float = 1.25

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import threading
 from collections import OrderedDict
 from collections.abc import Callable
 from pathlib import Path
@@ -109,24 +110,57 @@ def same_image(a: np.ndarray, b: np.ndarray) -> bool:
 
 class PerImage:
     """Values computed from panoramas, kept for the last ``keep`` images (told apart by their pixels and
-    shape), so that a view in many pairs is worked on once."""
+    shape), so that a view in many pairs is worked on once.
+
+    Hashing a 1024 x 512 float image takes about 7 ms, longer than some of the values kept: an image that
+    owns its pixels and is read-only (:func:`frozen`; the pipeline's decoded views are) cannot change, so
+    it is known again by its identity without hashing. Threads may share one (the values are computed
+    outside its lock; two threads asking for the same new image both compute it).
+    """
 
     def __init__(self, keep: int):
         self.keep = keep
         self._values: OrderedDict[bytes, Any] = OrderedDict()
+        self._known: dict[int, tuple[np.ndarray, bytes]] = {}  # id -> (the frozen image, its key)
+        self._lock = threading.Lock()
 
     def get(self, image: np.ndarray, compute: Callable[[np.ndarray], Any]) -> Any:
         """``compute(image)``, or its kept value for the same image."""
-        key = hashlib.blake2b(np.ascontiguousarray(image).tobytes(), digest_size=16).digest()
-        key += repr(image.shape).encode()
-        if key in self._values:
-            self._values.move_to_end(key)
-            return self._values[key]
+        with self._lock:
+            known = self._known.get(id(image))
+            key = known[1] if known is not None and known[0] is image and known[1] in self._values else None
+        if key is None:
+            key = hashlib.blake2b(np.ascontiguousarray(image).tobytes(), digest_size=16).digest()
+            key += repr(image.shape).encode()
+        with self._lock:
+            if _is_frozen(image):
+                self._known[id(image)] = (image, key)
+            if key in self._values:
+                self._values.move_to_end(key)
+                return self._values[key]
         value = compute(image)
-        self._values[key] = value
-        while len(self._values) > self.keep:
-            self._values.popitem(last=False)
+        with self._lock:
+            self._values[key] = value
+            while len(self._values) > self.keep:
+                self._values.popitem(last=False)
+            if len(self._known) > self.keep:
+                self._known = {i: k for i, k in self._known.items() if k[1] in self._values}
         return value
 
     def clear(self) -> None:
-        self._values.clear()
+        with self._lock:
+            self._values.clear()
+            self._known.clear()
+
+
+def frozen(image: np.ndarray) -> np.ndarray:
+    """``image`` made read-only (in place, and returned), so that :class:`PerImage` knows it by identity;
+    an array that does not own its pixels is copied first (its owner could still change them)."""
+    if not image.flags.owndata:
+        image = image.copy()
+    image.flags.writeable = False
+    return image
+
+
+def _is_frozen(image: np.ndarray) -> bool:
+    return image.flags.owndata and not image.flags.writeable

@@ -12,6 +12,7 @@ import collections
 import dataclasses
 import logging
 import os
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,7 @@ import numpy as np
 from gprcli.estimate import Estimator, PairEstimate
 from gprcli.fusion import FloorPlan, fuse
 from gprcli.geometry.pose import Pose
-from gprcli.image import read_panorama, resize_panorama, same_image
+from gprcli.image import frozen, read_panorama, resize_panorama, same_image
 from gprcli.layout import layout_from_boundaries
 from gprcli.multiview import Reconstruction, reconstruct
 from gprcli.registration import Registration
@@ -38,15 +39,16 @@ def feature_image(image: np.ndarray) -> np.ndarray:
 def read_feature_images(paths: list[str | os.PathLike]) -> list[np.ndarray]:
     """Every panorama as a :func:`feature_image`, each decoded image dropped once it is made (a 2048 x 1024
     panorama is 25 MB as floats, its feature image 6 MB); a bad file raises :class:`InputError` naming it
-    before any work is done. Needs no network."""
-    return [feature_image(read_panorama(p)) for p in paths]
+    before any work is done. Needs no network. The images are read-only (:func:`~gprcli.image.frozen`), so
+    what is kept per view is found again without hashing them."""
+    return [frozen(feature_image(read_panorama(p))) for p in paths]
 
 
 def network_inputs(full: list[np.ndarray], paths: list[str | os.PathLike], estimator: Estimator) -> list[np.ndarray]:
     """The panoramas at the network's input size, area-averaged from their :func:`feature_image` (waits for
     the network), with a warning for each two that are the same image. From a 2048-wide original, averaging
     2 x 2 twice is averaging 4 x 4 once: the input is the original's, to float32 rounding."""
-    images = [resize_panorama(im, estimator.input_size) for im in full]
+    images = [frozen(resize_panorama(im, estimator.input_size)) for im in full]
     for i in range(len(images)):
         for j in range(i + 1, len(images)):
             if same_image(images[i], images[j]):
@@ -61,6 +63,22 @@ def read_inputs(
     :func:`network_inputs`)."""
     full = read_feature_images(paths)
     return network_inputs(full, paths, estimator), full
+
+
+def measure_views(paths: list[str | os.PathLike], estimator: Estimator) -> tuple[list, list, list]:
+    """Every panorama's :func:`feature_image`, its wall direction (:meth:`Estimator.wall_frame`) and, for the
+    methods that match them, its SIFT features (:meth:`Estimator.view_features`, else None): the work that
+    needs no network, two views at a time (decoding, OpenCV and most of numpy release the GIL), with the
+    same results as one after another. A bad file raises :class:`InputError` naming it."""
+
+    def measure(path):
+        (full,) = read_feature_images([path])
+        features = estimator.view_features(full) if estimator.method != "gprnet" else None
+        return full, estimator.wall_frame(full), features
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        measured = list(pool.map(measure, paths))
+    return [m[0] for m in measured], [m[1] for m in measured], [m[2] for m in measured]
 
 
 class DecodedViews:
@@ -96,13 +114,10 @@ def register_files(
     """
     estimator.load_in_background()
     paths = [path_a, path_b]
-    full = read_feature_images(paths)
-    frames = (estimator.wall_frame(full[0]), estimator.wall_frame(full[1]))
-    features = None
-    if estimator.method != "gprnet":
-        features = (estimator.view_features(full[0]), estimator.view_features(full[1]))
+    full, frames, features = measure_views(paths, estimator)
+    features = None if features[0] is None else tuple(features)
     image_a, image_b = network_inputs(full, paths, estimator)
-    estimate = estimator.estimate(image_a, image_b, *full, frames=frames, features=features)
+    estimate = estimator.estimate(image_a, image_b, *full, frames=tuple(frames), features=features)
     if same_image(image_a, image_b):
         reason = "the two panoramas are the same image: nothing to register"
         return dataclasses.replace(estimate, registration=Registration.failed(reason, estimator.method))
@@ -120,6 +135,8 @@ def reconstruct_files(
     """:func:`reconstruct` on image files, named by their file names; the network loads while the images are
     decoded and their wall directions measured (as in :func:`register_files`)."""
     estimator.load_in_background()
+    # One view at a time: measure_views's two at once gave no faster run of the shared sample's six views
+    # and 90 MB more memory (`gpr reconstruct` of them, peak RSS by /usr/bin/time).
     full = read_feature_images(paths)
     frames = [estimator.wall_frame(f) for f in full]
     images = network_inputs(full, paths, estimator)

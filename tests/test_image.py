@@ -45,3 +45,54 @@ def test_readers_of_training_data_may_lower_the_minimum(tmp_path):
 def test_the_aspect_is_checked_before_the_size(tmp_path):
     with pytest.raises(InputError, match="not an equirectangular"):
         read_panorama(_png(tmp_path / "square.png", 32, 32))
+
+
+def test_a_frozen_image_is_known_by_identity_and_a_copy_by_its_pixels():
+    from gprcli.image import PerImage, frozen
+
+    calls = []
+    kept = PerImage(keep=2)
+    image = frozen(np.random.default_rng(0).random((8, 16, 3)).astype(np.float32))
+    assert not image.flags.writeable
+    for _ in range(3):
+        assert kept.get(image, lambda im: calls.append(1) or im.sum()) == image.sum()
+    copy = image.copy()  # writeable, the same pixels: found by its hash
+    assert kept.get(copy, lambda im: calls.append(1)) == image.sum()
+    assert len(calls) == 1
+    other = frozen(image + 1.0)
+    kept.get(other, lambda im: calls.append(1))
+    kept.get(frozen(image * 2.0), lambda im: calls.append(1))  # keep=2: the first image is forgotten
+    kept.get(image, lambda im: calls.append(1))
+    assert len(calls) == 4
+
+
+def test_frozen_copies_a_view_whose_owner_could_change():
+    from gprcli.image import frozen
+
+    owner = np.zeros((4, 8, 3), np.float32)
+    view = frozen(owner[:, ::-1])
+    owner[:] = 1.0
+    assert view.sum() == 0.0 and not view.flags.writeable and owner.flags.writeable
+
+
+def test_measure_views_gives_each_view_what_one_after_another_gives(tmp_path):
+    from pathlib import Path
+
+    from gprcli.estimate import Estimator
+    from gprcli.layout.manhattan import manhattan_frame
+    from gprcli.pipeline import measure_views, read_feature_images
+    from gprcli.registration.sift import extract_features
+
+    examples = Path(__file__).resolve().parents[1] / "examples" / "pair1"
+    paths = [examples / "a.jpg", examples / "b.jpg"]
+    estimator = Estimator(method="auto")
+    full, frames, features = measure_views(paths, estimator)
+    for k, alone in enumerate(read_feature_images(paths)):
+        np.testing.assert_array_equal(full[k], alone)
+        assert not full[k].flags.writeable
+        np.testing.assert_array_equal(features[k][0].descriptors, extract_features(alone)[0].descriptors)
+        assert frames[k] == manhattan_frame(alone)
+    bad = tmp_path / "bad.jpg"
+    bad.write_bytes(b"not an image")
+    with pytest.raises(InputError, match="bad.jpg"):
+        measure_views([paths[0], bad], estimator)

@@ -163,10 +163,14 @@ def _strength_at_rows(rows: np.ndarray, reference: np.ndarray, gradients: tuple[
     r = np.clip(np.rint(rows).astype(int), 0, h - 1)
     first = (np.arange(n) * w) // n
     span = max(w // n, 1)
+    # Pixels by their index in the flattened image: np.take gathers them several times faster than
+    # indexing rows and columns, the same values.
+    flat_x, flat_y = gx.reshape(h * w, -1), gy.reshape(h * w, -1)
     strength = np.zeros(rows.shape)
     for j in range(span):  # every image column of the query column
-        c = np.minimum(first + j, w - 1)[:, None]
-        strength += np.linalg.norm(gx[r, c] * nx + gy[r, c] * ny, axis=-1)
+        index = r * w + np.minimum(first + j, w - 1)[:, None]
+        across = np.take(flat_x, index, axis=0) * nx + np.take(flat_y, index, axis=0) * ny
+        strength += np.sqrt((across * across).sum(-1))
     return strength / span
 
 
@@ -178,10 +182,12 @@ def _cyclic_viterbi(unary: np.ndarray, pairwise: np.ndarray, wrap: int) -> np.nd
     order = np.r_[np.arange(n - wrap, n), np.arange(n), np.arange(wrap)]
     cost = unary[order[0]].copy()
     back = np.zeros((len(order), unary.shape[1]), dtype=np.int64)
+    states, rows = np.arange(unary.shape[1]), unary[order]
+    total = np.empty(pairwise.shape)
     for t in range(1, len(order)):
-        total = cost[:, None] + pairwise
-        back[t] = total.argmin(0)
-        cost = total.min(0) + unary[order[t]]
+        np.add(cost[:, None], pairwise, out=total)
+        back[t] = best = total.argmin(0)
+        cost = total[best, states] + rows[t]  # the minima, read where argmin found them
     path = np.empty(len(order), dtype=np.int64)
     path[-1] = int(cost.argmin())
     for t in range(len(order) - 1, 0, -1):

@@ -621,7 +621,10 @@ def image_to_tensor(image: np.ndarray | torch.Tensor) -> torch.Tensor:
     if isinstance(image, np.ndarray):
         if image.ndim != 3 or image.shape[2] != 3:
             raise InputError(f"expected an RGB panorama (H, W, 3), got shape {image.shape}")
-        return torch.from_numpy(np.ascontiguousarray(image, dtype=np.float32)).permute(2, 0, 1)[None]
+        image = np.ascontiguousarray(image, dtype=np.float32)
+        if not image.flags.writeable:  # a read-only view (gprcli.image.frozen): torch wants its own pixels
+            image = image.copy()
+        return torch.from_numpy(image).permute(2, 0, 1)[None]
     if image.dim() != 3 or image.shape[0] != 3:
         raise InputError(f"expected an RGB panorama tensor (3, H, W), got shape {tuple(image.shape)}")
     return image[None].float()

@@ -15,7 +15,6 @@ from functools import lru_cache
 
 import cv2
 import numpy as np
-import shapely
 
 from gprcli.geometry.equirect import rotate_xz
 from gprcli.geometry.pose import Pose
@@ -24,33 +23,111 @@ from gprcli.registration.rigid import RansacConfig
 from gprcli.types import Prediction
 
 
+@dataclass(frozen=True)
+class _Edges:
+    """A polygon's K edges, from ``start`` to ``end``, and, where the polygon is star-shaped about the origin
+    with its vertices in order of azimuth (a view's outline about its camera, as
+    :func:`~gprcli.layout.polygon.raw_polygon` makes it), how far round each vertex is from the first."""
+
+    start: np.ndarray  # (K, 2)
+    end: np.ndarray  # (K, 2)
+    length2: np.ndarray  # (K,) squared lengths, at least 1e-12
+    turn: float  # +1 if the vertices go round the origin counter-clockwise in azimuth, -1 if clockwise
+    around: np.ndarray | None  # (K + 1,) from 0 at vertex 0, increasing, to 2 pi back at it; None: not star
+
+    @classmethod
+    def of(cls, polygon: np.ndarray) -> _Edges:
+        start = np.asarray(polygon, dtype=np.float64).reshape(-1, 2)
+        end = np.roll(start, -1, axis=0)
+        length2 = np.maximum(((end - start) ** 2).sum(1), 1e-12)
+        angle = np.arctan2(start[:, 0], start[:, 1])
+        step = np.mod(np.diff(np.r_[angle, angle[0]]) + math.pi, 2.0 * math.pi) - math.pi  # (-pi, pi]
+        turn = 1.0 if step.sum() >= 0 else -1.0
+        step = turn * step
+        star = (bool(np.all(start.any(1))) and bool(np.all((step > 0) & (step < math.pi)))
+                and abs(step.sum() - 2.0 * math.pi) < 1e-9)
+        return cls(start, end, length2, turn, np.r_[0.0, np.cumsum(step)] if star else None)
+
+    def around_of(self, points: np.ndarray) -> np.ndarray:
+        """How far round from vertex 0 (M, 2) points' azimuths are, in [0, 2 pi)."""
+        angle = np.arctan2(points[:, 0], points[:, 1]) - math.atan2(self.start[0, 0], self.start[0, 1])
+        return np.mod(self.turn * angle, 2.0 * math.pi)
+
+
 @lru_cache(maxsize=16)
-def _edge_tree_of(vertices: bytes) -> tuple[shapely.STRtree, np.ndarray, np.ndarray]:
-    polygon = np.frombuffer(vertices, dtype=np.float64).reshape(-1, 2)
-    edge = np.roll(polygon, -1, axis=0) - polygon
-    return shapely.STRtree(shapely.linestrings(np.stack([polygon, polygon + edge], 1))), polygon, edge
+def _edges_of(vertices: bytes) -> _Edges:
+    return _Edges.of(np.frombuffer(vertices, dtype=np.float64).reshape(-1, 2))
 
 
-def _edge_tree(polygon: np.ndarray) -> tuple[shapely.STRtree, np.ndarray, np.ndarray]:
-    """An R-tree (GEOS) over a polygon's edges, with the edges' starts and vectors (K, 2); kept for the
-    polygons in use."""
-    return _edge_tree_of(np.ascontiguousarray(polygon, dtype=np.float64).tobytes())
+def _nearest_among(points: np.ndarray, candidates: np.ndarray, edges: _Edges) -> tuple[np.ndarray, np.ndarray]:
+    """For (M, 2) points and (M, C) candidate edges each, in increasing order: the nearest candidate's
+    index (the first of equally near ones) and the nearest point on it. Coordinates one at a time:
+    gathering from (K,) arrays is several times faster than from (K, 2) ones."""
+    px, pz = points[:, 0:1], points[:, 1:2]
+    sx, sz = edges.start[:, 0][candidates], edges.start[:, 1][candidates]
+    ex, ez = edges.end[:, 0][candidates], edges.end[:, 1][candidates]
+    dx, dz = ex - sx, ez - sz
+    t = np.clip(((px - sx) * dx + (pz - sz) * dz) / edges.length2[candidates], 0.0, 1.0)
+    # The end itself where t is 1, so that a vertex is the same point, and as near, from both its edges.
+    at_end = t >= 1.0
+    fx, fz = np.where(at_end, ex, sx + t * dx), np.where(at_end, ez, sz + t * dz)
+    ox, oz = px - fx, pz - fz
+    k = np.argmin(ox * ox + oz * oz, axis=1)
+    rows = np.arange(len(points))
+    return candidates[rows, k], np.stack([fx[rows, k], fz[rows, k]], -1)
+
+
+# A point whose candidate edges (nearest_on_polygon) number more than this is measured against all; the
+# others are measured in groups of at most these many candidates each.
+_MAX_CANDIDATES = 48
+_CANDIDATE_WIDTHS = (4, 12, _MAX_CANDIDATES)
 
 
 def nearest_on_polygon(points: np.ndarray, polygon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For (M, 2) points, the nearest point on a polygon's boundary and that edge's unit normal.
+    """For (M, 2) points, the nearest point on a polygon's boundary and that edge's unit normal (the edge
+    turned a quarter; ties, at a vertex: the first edge).
 
-    The nearest edge comes from an R-tree over the edges (ties, at a vertex: the first edge).
+    Exact, and fast for a view's outline about its camera: where the polygon is star-shaped about the
+    origin, a point's nearest edge is among those whose azimuths lie within the angle that the disk through
+    the edge at the point's own azimuth subtends at the origin; other points (and other polygons) are
+    measured against every edge.
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    tree, start, edge = _edge_tree(polygon)
-    which, nearest = tree.query_nearest(shapely.points(points), all_matches=True)
-    index = np.full(len(points), len(start))
-    np.minimum.at(index, which, nearest)
-    length2 = np.maximum((edge**2).sum(1), 1e-12)
-    t = np.clip(((points - start[index]) * edge[index]).sum(1) / length2[index], 0.0, 1.0)
-    foot = start[index] + t[:, None] * edge[index]
-    normal = np.stack([-edge[:, 1], edge[:, 0]], -1) / np.sqrt(length2)[:, None]
+    edges = _edges_of(np.ascontiguousarray(polygon, dtype=np.float64).tobytes())
+    k = len(edges.start)
+    index = np.zeros(len(points), np.int64)
+    foot = np.zeros((len(points), 2))
+    every = np.ones(len(points), bool)
+    if edges.around is not None and len(points):
+        around, full = edges.around, 2.0 * math.pi
+        angle = edges.around_of(points)
+        own = np.clip(np.searchsorted(around, angle, side="right") - 1, 0, k - 1)  # the edge at its azimuth
+        near = np.sort(np.mod(own[:, None] + np.arange(-1, 2)[None, :], k), axis=1)  # and its neighbours
+        _, near_foot = _nearest_among(points, near, edges)
+        reach = np.hypot(*(points - near_foot).T) * (1.0 + 1e-9) + 1e-12
+        radius = np.hypot(points[:, 0], points[:, 1])
+        half = np.arcsin(np.minimum(reach / np.maximum(radius, 1e-300), 1.0)) + 1e-9
+        # The edges from the one at angle - half to the one at angle + half (cyclic, low may be negative).
+        low = np.searchsorted(around, np.mod(angle - half, full), side="right") - 1
+        low = np.where(angle - half < 0, low - k, low)
+        high = np.searchsorted(around, np.mod(angle + half, full), side="right") - 1
+        high = np.where(angle + half >= full, high + k, high)
+        count = high - low + 1
+        local = (radius > reach) & (count <= _MAX_CANDIDATES)
+        smaller = 0
+        for width in _CANDIDATE_WIDTHS:  # points with about as many candidates together: little padding
+            group = local & (count > smaller) & (count <= width)
+            smaller = width
+            if group.any():
+                offsets = np.minimum(np.arange(width)[None, :], (count[group] - 1)[:, None])
+                candidates = np.sort(np.mod(low[group, None] + offsets, k), axis=1)
+                index[group], foot[group] = _nearest_among(points[group], candidates, edges)
+        every = ~local
+    if every.any():
+        candidates = np.broadcast_to(np.arange(k), (int(every.sum()), k))
+        index[every], foot[every] = _nearest_among(points[every], candidates, edges)
+    d = edges.end - edges.start
+    normal = np.stack([-d[:, 1], d[:, 0]], -1) / np.sqrt(edges.length2)[:, None]
     return foot, normal[index]
 
 
@@ -197,12 +274,11 @@ def refine_pose(
     if config.refine_iterations <= 0:
         return pose, False
     theta, t = pose.rotation_deg, pose.t.copy()
-    r, _ = outline_residuals(theta, t, layout_a, layout_b, prediction, config)
+    r, jac = outline_residuals(theta, t, layout_a, layout_b, prediction, config)
     if len(r) < config.min_inliers:
         return pose, False
     start_inliers = int((np.abs(r) < config.refine_threshold).sum())
     for _ in range(config.refine_iterations):
-        r, jac = outline_residuals(theta, t, layout_a, layout_b, prediction, config)
         inlier = np.abs(r) < config.refine_threshold
         if inlier.sum() < 3:
             return pose, False
@@ -212,9 +288,9 @@ def refine_pose(
             step = np.linalg.lstsq(jac[inlier], -r[inlier], rcond=None)[0]
         theta += math.degrees(step[0])
         t = t + step[1:]
+        r, jac = outline_residuals(theta, t, layout_a, layout_b, prediction, config)  # at the new pose
         if abs(step[0]) < 1e-5 and np.abs(step[1:]).max() < 1e-5:
             break
-    r, _ = outline_residuals(theta, t, layout_a, layout_b, prediction, config)
     if int((np.abs(r) < config.refine_threshold).sum()) < start_inliers:
         return pose, False
     return Pose(theta, tuple(t)), True

@@ -165,6 +165,53 @@ def test_nearest_on_polygon():
     np.testing.assert_allclose(np.abs(normal), [[0.0, 1.0], [1.0, 0.0], [0.0, 1.0]], atol=1e-12)
 
 
+def _brute_nearest(points, polygon):
+    """Every point against every edge: the nearest point on the outline and its distance."""
+    start = np.asarray(polygon, dtype=np.float64)
+    edge = np.roll(start, -1, axis=0) - start
+    t = np.clip(((points[:, None] - start[None]) * edge[None]).sum(-1) / (edge**2).sum(1), 0.0, 1.0)
+    foot = start[None] + t[..., None] * edge[None]
+    d = np.linalg.norm(points[:, None] - foot, axis=-1)
+    return d.min(1)
+
+
+@pytest.mark.parametrize("shape", ["room", "star", "clockwise", "off centre"])
+def test_nearest_on_polygon_is_exact_for_outlines_about_the_camera_and_others(shape):
+    from gprcli.registration import nearest_on_polygon
+
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        k = int(rng.integers(4, 260))
+        angle = np.sort(rng.random(k)) * 2.0 * math.pi
+        if shape == "room":  # a rectangle about the camera, one vertex per column, as a view's outline
+            angle = np.linspace(0.0, 2.0 * math.pi, k, endpoint=False) + rng.random()
+            w, d = rng.uniform(1.0, 6.0, 2)
+            radius = 1.0 / np.maximum(np.abs(np.sin(angle)) / w, np.abs(np.cos(angle)) / d)
+        else:
+            radius = 1.0 + 3.0 * rng.random(k)
+        polygon = np.stack([radius * np.sin(angle), radius * np.cos(angle)], 1)
+        if shape == "clockwise":
+            polygon = polygon[::-1]
+        if shape == "off centre":  # the origin outside: measured against every edge
+            polygon = polygon + [7.0, -3.0]
+        points = np.concatenate([rng.normal(size=(100, 2)) * 4.0, polygon[:10] * 1.2, polygon[:10],
+                                 rng.normal(size=(10, 2)) * 40.0, [[0.0, 0.0]]])
+        foot, normal = nearest_on_polygon(points, polygon)
+        np.testing.assert_allclose(np.linalg.norm(points - foot, axis=1), _brute_nearest(points, polygon),
+                                   rtol=0, atol=1e-12)
+        np.testing.assert_allclose(np.linalg.norm(normal, axis=1), 1.0)
+
+
+def test_nearest_on_polygon_takes_the_first_edge_at_a_vertex():
+    from gprcli.registration import nearest_on_polygon
+
+    square = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+    # (2, 2) is nearest to vertex 2, the end of edge 1 (x = 1) and the start of edge 2 (z = 1).
+    foot, normal = nearest_on_polygon(np.array([[2.0, 2.0], [-2.0, -2.0]]), square)
+    np.testing.assert_array_equal(foot, [[1.0, 1.0], [-1.0, -1.0]])
+    np.testing.assert_allclose(normal, [[-1.0, 0.0], [0.0, 1.0]], atol=1e-15)  # edges 1 and 0, not 2 and 3
+
+
 def test_distance_field_reads_the_distance_to_the_outline():
     from gprcli.registration.outline import DistanceField, distance_field
 

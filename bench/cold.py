@@ -4,7 +4,10 @@ Each round starts, as fresh processes and in turn: ``bench/plain_sift.py`` (Open
 the baseline) on the images as decoded and at 1024 wide, ``gpr register`` (ONNX Runtime: the default
 where it is installed) and ``gpr register --runtime torch``. Wall time and peak memory (max RSS) of each process; medians over
 ``--rounds`` after one warm-up round that fills the disk cache. The ratio is the plain script's time over
-`gpr`'s: at least 1.0 means `gpr register` is as fast as the plain script.
+`gpr`'s: at least 1.0 means `gpr register` is as fast as the plain script. The package's modules are
+compiled to bytecode first, as ``pip install`` does and as the first run of an editable install does
+(where ``PYTHONDONTWRITEBYTECODE`` is set, every run would compile them again: about 0.1 s of a cold
+``gpr register``).
 
 ``python bench/cold.py [--rounds 5] [A B]`` (default pair: the shared sample's pano_2 and pano_4, else
 examples/pair1).
@@ -47,6 +50,7 @@ def main() -> None:
     pair = args.images or (REAL_PAIR if all(p.exists() for p in REAL_PAIR) else EXAMPLE_PAIR)
     pair = [str(p) for p in pair]
     gpr = [sys.executable, "-m", "gprcli.cli", "register", *pair]
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(ROOT / "gprcli")], check=True)
     with tempfile.TemporaryDirectory() as tmp:
         commands = {
             "plain SIFT script": [sys.executable, str(ROOT / "bench/plain_sift.py"), *pair],

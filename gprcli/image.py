@@ -109,48 +109,47 @@ def same_image(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 class PerImage:
-    """Values computed from panoramas, kept for the last ``keep`` images (told apart by their pixels and
-    shape), so that a view in many pairs is worked on once.
+    """Values computed from panoramas, kept for the last ``keep`` images, so that a view in many pairs is
+    worked on once.
 
-    Hashing a 1024 x 512 float image takes about 7 ms, longer than some of the values kept: an image that
-    owns its pixels and is read-only (:func:`frozen`; the pipeline's decoded views are) cannot change, so
-    it is known again by its identity without hashing. Threads may share one (the values are computed
-    outside its lock; two threads asking for the same new image both compute it).
+    An image that owns its pixels and is read-only (:func:`frozen`; the pipeline's decoded views are)
+    cannot change, so it is known by its identity; any other image by its pixels and shape (hashing a
+    1024 x 512 float image takes about 7 ms, longer than some of the values kept). Threads may share one
+    (the values are computed outside its lock; two threads asking for the same new image both compute it).
     """
 
     def __init__(self, keep: int):
         self.keep = keep
         self._values: OrderedDict[bytes, Any] = OrderedDict()
-        self._known: dict[int, tuple[np.ndarray, bytes]] = {}  # id -> (the frozen image, its key)
+        # The frozen images whose identity is a key of _values, kept alive so that no other takes it.
+        self._frozen: dict[bytes, np.ndarray] = {}
         self._lock = threading.Lock()
 
     def get(self, image: np.ndarray, compute: Callable[[np.ndarray], Any]) -> Any:
         """``compute(image)``, or its kept value for the same image."""
-        with self._lock:
-            known = self._known.get(id(image))
-            key = known[1] if known is not None and known[0] is image and known[1] in self._values else None
-        if key is None:
+        if _is_frozen(image):
+            key = b"id" + id(image).to_bytes(8, "little")
+        else:
             key = hashlib.blake2b(np.ascontiguousarray(image).tobytes(), digest_size=16).digest()
             key += repr(image.shape).encode()
         with self._lock:
-            if _is_frozen(image):
-                self._known[id(image)] = (image, key)
             if key in self._values:
                 self._values.move_to_end(key)
                 return self._values[key]
         value = compute(image)
         with self._lock:
             self._values[key] = value
+            if _is_frozen(image):
+                self._frozen[key] = image
             while len(self._values) > self.keep:
-                self._values.popitem(last=False)
-            if len(self._known) > self.keep:
-                self._known = {i: k for i, k in self._known.items() if k[1] in self._values}
+                forgotten, _ = self._values.popitem(last=False)
+                self._frozen.pop(forgotten, None)
         return value
 
     def clear(self) -> None:
         with self._lock:
             self._values.clear()
-            self._known.clear()
+            self._frozen.clear()
 
 
 def frozen(image: np.ndarray) -> np.ndarray:

@@ -47,21 +47,21 @@ def test_the_aspect_is_checked_before_the_size(tmp_path):
         read_panorama(_png(tmp_path / "square.png", 32, 32))
 
 
-def test_a_frozen_image_is_known_by_identity_and_a_copy_by_its_pixels():
+def test_a_frozen_image_is_known_by_identity_and_any_other_by_its_pixels():
     from gprcli.image import PerImage, frozen
 
     calls = []
     kept = PerImage(keep=2)
-    image = frozen(np.random.default_rng(0).random((8, 16, 3)).astype(np.float32))
+    pixels = np.random.default_rng(0).random((8, 16, 3)).astype(np.float32)
+    image = frozen(pixels.copy())
     assert not image.flags.writeable
     for _ in range(3):
-        assert kept.get(image, lambda im: calls.append(1) or im.sum()) == image.sum()
-    copy = image.copy()  # writeable, the same pixels: found by its hash
-    assert kept.get(copy, lambda im: calls.append(1)) == image.sum()
+        assert kept.get(image, lambda im: calls.append(1) or im.sum()) == pixels.sum()
     assert len(calls) == 1
-    other = frozen(image + 1.0)
-    kept.get(other, lambda im: calls.append(1))
-    kept.get(frozen(image * 2.0), lambda im: calls.append(1))  # keep=2: the first image is forgotten
+    assert kept.get(pixels, lambda im: calls.append(1) or -1.0) == -1.0  # writeable: by its pixels
+    assert kept.get(pixels.copy(), lambda im: calls.append(1)) == -1.0  # the same pixels
+    assert len(calls) == 2
+    kept.get(frozen(pixels * 2.0), lambda im: calls.append(1))  # keep=2: the first image is forgotten
     kept.get(image, lambda im: calls.append(1))
     assert len(calls) == 4
 

@@ -71,19 +71,21 @@ def to_rgb_float(
         InputError: not 2:1, or smaller than ``min_width`` x ``min_width / 2`` (before any resize to
             ``size``); the message starts with ``name``.
     """
-    if image.dtype == np.uint16:
-        image = image.astype(np.float32) / 65535.0
-    elif image.dtype == np.uint8:
-        image = image.astype(np.float32) / 255.0
-    else:
-        image = image.astype(np.float32)
+    # Channels first, on the decoded integers (a quarter of the floats' memory), then one conversion: the
+    # same floats as converting first, and one 2048 x 1024 float copy (25 MB) fewer.
     if image.ndim == 2:
         image = np.repeat(image[:, :, None], 3, axis=2)
     elif image.shape[2] == 4:
         image = image[:, :, :3]  # BGRA: drop alpha
     elif image.shape[2] == 1:
         image = np.repeat(image, 3, axis=2)
-    image = image[:, :, ::-1]  # BGR -> RGB
+    image = np.ascontiguousarray(image[:, :, ::-1])  # BGR -> RGB
+    if image.dtype == np.uint16:
+        image = image.astype(np.float32) / np.float32(65535.0)
+    elif image.dtype == np.uint8:
+        image = image.astype(np.float32) / np.float32(255.0)
+    else:
+        image = image.astype(np.float32)
     h, w = image.shape[:2]
     if abs(w / h - 2.0) > 2.0 * ASPECT_TOLERANCE:
         raise InputError(f"{name}: {w}x{h} is not an equirectangular panorama (width must be 2 x height)")

@@ -49,7 +49,12 @@ _NP = SimpleNamespace(
 
 def _is_tensor(x: Any) -> bool:
     """Whether x is a torch tensor. Torch is imported only where one is passed in, which means it is
-    already imported: the numpy path (the CLI's geometry, exports and plans) never pays for importing it."""
+    already imported: the numpy path (the CLI's geometry, exports and plans) never pays for importing it.
+    Only torch's own types are checked against ``torch.Tensor``: another thread may be importing torch
+    (``gpr register --runtime torch`` loads the network while it measures the images), and a partly
+    imported torch has no ``Tensor`` yet."""
+    if not type(x).__module__.startswith("torch"):
+        return False
     torch = sys.modules.get("torch")
     return torch is not None and isinstance(x, torch.Tensor)
 

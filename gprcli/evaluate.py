@@ -14,6 +14,7 @@ import math
 import os
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from shapely.ops import unary_union
@@ -130,29 +131,45 @@ def evaluate(
         estimator.network  # noqa: B018 - load the weights now: a missing file is one error, not one per pair
     decoded = DecodedViews(estimator) if estimator is not None else None
     results = []
-    for pair in pairs:
-        start = time.perf_counter()
-        try:
-            if method == "oracle":
-                # Exact point-to-point correspondences fix the pose even where they all lie on one wall,
-                # and two of them suffice.
-                exact = dataclasses.replace(ransac_config, min_spread=0.0, min_inliers=2)
-                estimate = estimate_from_prediction(pair_targets(pair, columns), layout_config, exact, "oracle")
-            else:
-                if pair.a.image_path is None or pair.b.image_path is None:
-                    raise InputError(f"{pair.key}: images missing")
-                (image_a, full_a), (image_b, full_b) = (decoded.get(p) for p in (pair.a.image_path,
-                                                                                 pair.b.image_path))
-                estimate = estimator.estimate(image_a, image_b, full_a, full_b)
-            seconds = time.perf_counter() - start
-            results.append(score_pair(pair, estimate, seconds))
-        except GprError as err:
-            log.warning("%s: %s", pair.key, err)
-            results.append(PairResult(key=pair.key, failed=True, seconds=time.perf_counter() - start, reason=str(err),
-                                      same_partial_room=pair.same_partial_room))
-        if progress is not None:
-            progress(1)
+    with ThreadPoolExecutor(max_workers=1) as ahead:  # the next pair's views, while this pair is estimated
+        prepared = ahead.submit(_prepare, decoded, pairs[0]) if decoded is not None and pairs else None
+        for n, pair in enumerate(pairs):
+            start = time.perf_counter()
+            if prepared is not None:
+                prepared.result()
+                prepared = ahead.submit(_prepare, decoded, pairs[n + 1]) if n + 1 < len(pairs) else None
+            try:
+                if method == "oracle":
+                    # Exact point-to-point correspondences fix the pose even where they all lie on one wall,
+                    # and two of them suffice.
+                    exact = dataclasses.replace(ransac_config, min_spread=0.0, min_inliers=2)
+                    estimate = estimate_from_prediction(pair_targets(pair, columns), layout_config, exact, "oracle")
+                else:
+                    if pair.a.image_path is None or pair.b.image_path is None:
+                        raise InputError(f"{pair.key}: images missing")
+                    (image_a, full_a), (image_b, full_b) = (decoded.get(p) for p in (pair.a.image_path,
+                                                                                     pair.b.image_path))
+                    estimate = estimator.estimate(image_a, image_b, full_a, full_b)
+                seconds = time.perf_counter() - start
+                results.append(score_pair(pair, estimate, seconds))
+            except GprError as err:
+                log.warning("%s: %s", pair.key, err)
+                results.append(PairResult(key=pair.key, failed=True, seconds=time.perf_counter() - start, reason=str(err),
+                                          same_partial_room=pair.same_partial_room))
+            if progress is not None:
+                progress(1)
     return results
+
+
+def _prepare(decoded: DecodedViews, pair: Pair) -> None:
+    """Both views of a pair decoded and measured (:meth:`DecodedViews.prepare`); a bad view is left for the
+    pair's own turn to report."""
+    for path in (pair.a.image_path, pair.b.image_path):
+        if path is not None:
+            try:
+                decoded.prepare(path)
+            except GprError:
+                return
 
 
 def write_csv(results: list[PairResult], path: str | os.PathLike) -> None:

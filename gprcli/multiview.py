@@ -4,6 +4,7 @@ confident registrations, the layouts fused into one plan."""
 from __future__ import annotations
 
 import dataclasses
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,6 +87,9 @@ def reconstruct(
     features = [None] * v
     if v > 2 and (estimator.method != "gprnet" or all(f is not None for f in frames)):
         features = [estimator.view_features(f) for f in full]
+    done = threading.Event()
+    threading.Thread(target=_prepare_views, args=(estimator, images, full, done), daemon=True,
+                     name="gprcli-views").start()
     estimates: dict[tuple[int, int], PairEstimate] = {}
     order = pair_order(features, estimator) if pairs == RANKED_PAIRS else [
         (i, j) for i in range(v) for j in range(i + 1, v)]
@@ -103,6 +107,8 @@ def reconstruct(
             if progress is not None:
                 progress(len(order) - n - 1)  # the pairs not needed
             break
+
+    done.set()
 
     # Per-view layouts: median boundaries over the pairs registered.
     layouts = []
@@ -147,6 +153,25 @@ def reconstruct(
         plan = fuse([layouts[k] for k in kept], [poses[k] for k in kept],
                     [names[k] if names is not None else f"view {k}" for k in kept], camera_height_m)
     return Reconstruction(plan, layouts, poses, edges, estimates)
+
+
+def _prepare_views(estimator: Estimator, images: list[np.ndarray], full: list[np.ndarray],
+                   done: threading.Event) -> None:
+    """What a view's pairs may need of it, on a thread while the pairs register, until ``done``: each
+    view's backbone map, then its appearance description (for the pairs whose evidence is weak). The
+    pairs find them kept (the same values as computing them in turn); a failure is left for the pair that
+    needs the value to raise."""
+    try:
+        for image in images:
+            if done.is_set():
+                return
+            estimator.view_maps(image)
+        for image in full:
+            if done.is_set():
+                return
+            estimator.appearance.description(image)
+    except Exception:  # noqa: BLE001 - raised again, where it matters, by the pair that needs the value
+        return
 
 
 def pair_order(features: list, estimator: Estimator) -> list[tuple[int, int]]:

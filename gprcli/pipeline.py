@@ -12,6 +12,7 @@ import collections
 import dataclasses
 import logging
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -84,23 +85,38 @@ def measure_views(paths: list[str | os.PathLike], estimator: Estimator) -> tuple
 class DecodedViews:
     """Panorama files decoded once: each path's network input and :func:`feature_image`
     (:func:`read_inputs`), kept for the last ``keep`` paths (``gpr eval`` meets a view in several pairs;
-    7.5 MB a view at the shipped sizes)."""
+    7.5 MB a view at the shipped sizes). Threads may share one (:meth:`prepare` on another thread)."""
 
     def __init__(self, estimator: Estimator, keep: int = 16):
         self.estimator = estimator
         self.keep = keep
         self._views: collections.OrderedDict[str, tuple[np.ndarray, np.ndarray]] = collections.OrderedDict()
+        self._lock = threading.Lock()
 
     def get(self, path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
         key = str(path)
-        if key in self._views:
-            self._views.move_to_end(key)
-            return self._views[key]
+        with self._lock:
+            if key in self._views:
+                self._views.move_to_end(key)
+                return self._views[key]
         (image,), (full,) = read_inputs([path], self.estimator)
-        self._views[key] = (image, full)
-        while len(self._views) > self.keep:
-            self._views.popitem(last=False)
+        with self._lock:
+            if key in self._views:  # decoded on another thread meanwhile: one copy, known by its identity
+                return self._views[key]
+            self._views[key] = (image, full)
+            while len(self._views) > self.keep:
+                self._views.popitem(last=False)
         return image, full
+
+    def prepare(self, path: str | os.PathLike) -> None:
+        """Decode a view and compute what the estimator keeps of every view (its backbone map, wall
+        direction and, for the methods that match them, SIFT features), for a later pair: ``gpr eval``
+        prepares the next pair's views on a thread while it estimates the current pair."""
+        image, full = self.get(path)
+        self.estimator.view_maps(image)
+        self.estimator.wall_frame(full)
+        if self.estimator.method != "gprnet":
+            self.estimator.view_features(full)
 
 
 def register_files(

@@ -96,3 +96,23 @@ def test_measure_views_gives_each_view_what_one_after_another_gives(tmp_path):
     bad.write_bytes(b"not an image")
     with pytest.raises(InputError, match="bad.jpg"):
         measure_views([paths[0], bad], estimator)
+
+
+def test_prepared_views_are_decoded_and_measured_once():
+    from pathlib import Path
+
+    from gprcli.estimate import Estimator
+    from gprcli.pipeline import DecodedViews
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "pair1" / "a.jpg"
+    estimator = Estimator(method="auto")
+    decoded = DecodedViews(estimator)
+    decoded.prepare(path)
+    image, full = decoded.get(path)
+    assert decoded.get(path)[0] is image  # decoded once
+
+    def again(_):
+        raise AssertionError("computed twice")
+
+    for kept, view in ((estimator._maps, image), (estimator._frames, full), (estimator._features, full)):
+        kept.get(view, again)

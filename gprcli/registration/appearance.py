@@ -27,6 +27,7 @@ The network loads on first use, on ONNX Runtime where it is installed (:func:`gp
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -96,7 +97,7 @@ class AppearanceCue:
     """Describes images on demand, each once (by its pixels), and gives a pair's similarity.
 
     The network loads on the first description: pairs whose geometric evidence decides alone never pay
-    for it (:func:`gprcli.registration.verifier.verify`).
+    for it (:func:`gprcli.registration.verifier.verify`). Threads may share one.
     """
 
     def __init__(self, config: AppearanceConfig = AppearanceConfig(), keep: int = 64, runtime: str = "auto"):
@@ -104,15 +105,17 @@ class AppearanceCue:
         self.runtime = runtime
         self._network = None
         self._descriptions = PerImage(keep)
+        self._loading = threading.Lock()
 
     def description(self, image: np.ndarray) -> np.ndarray:
         return self._descriptions.get(image, self._describe)
 
     def _describe(self, image: np.ndarray) -> np.ndarray:
-        if self._network is None:
-            from gprcli.runtime import load_describer
+        with self._loading:
+            if self._network is None:
+                from gprcli.runtime import load_describer
 
-            self._network = load_describer(self.runtime, (self.config.width, self.config.width // 2))
+                self._network = load_describer(self.runtime, (self.config.width, self.config.width // 2))
         return describe(self._network, image, self.config)
 
     def similarity(self, image_a: np.ndarray, image_b: np.ndarray) -> float:

@@ -151,10 +151,16 @@ def reconstruct_files(
     """:func:`reconstruct` on image files, named by their file names; the network loads while the images are
     decoded and their wall directions measured (as in :func:`register_files`)."""
     estimator.load_in_background()
-    # One view at a time: measure_views's two at once gave no faster run of the shared sample's six views
-    # and 90 MB more memory (`gpr reconstruct` of them, peak RSS by /usr/bin/time).
-    full = read_feature_images(paths)
-    frames = [estimator.wall_frame(f) for f in full]
+    # Decoding and the wall directions two views at a time; SIFT after them, in reconstruct (measure_views's
+    # two SIFTs at once gave no faster run and 90 MB more memory). `gpr reconstruct` of the shared sample's
+    # six views, alternated: 10.05 / 9.74 / 9.63 s against 10.28 / 10.15 / 9.77 s one view at a time, the
+    # same room JSON; peak RSS (/usr/bin/time) 797 against 769 MB.
+    def measure(path):
+        (full,) = read_feature_images([path])
+        return full, estimator.wall_frame(full)
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        full, frames = (list(m) for m in zip(*pool.map(measure, paths), strict=True))
     images = network_inputs(full, paths, estimator)
     names = [Path(p).name for p in paths]
     return reconstruct(images, estimator, names, camera_height_m, full, progress, frames, partial, pairs)

@@ -91,24 +91,25 @@ def reconstruct(
     threading.Thread(target=_prepare_views, args=(estimator, images, full, done), daemon=True,
                      name="gprcli-views").start()
     estimates: dict[tuple[int, int], PairEstimate] = {}
-    order = pair_order(features, estimator) if pairs == RANKED_PAIRS else [
-        (i, j) for i in range(v) for j in range(i + 1, v)]
-    for n, (i, j) in enumerate(order):
-        pair_features = None if features[i] is None else (features[i], features[j])
-        estimate = estimator.estimate(images[i], images[j], full[i], full[j], (frames[i], frames[j]),
-                                      pair_features)
-        if same_image(images[i], images[j]):  # a duplicate says nothing about where it was taken
-            failed = Registration.failed("the same image twice", estimator.method)
-            estimate = dataclasses.replace(estimate, registration=failed)
-        estimates[(i, j)] = estimate
-        if progress is not None:
-            progress(1)
-        if pairs == RANKED_PAIRS and enough(estimates, v, order[n + 1 :]):
+    try:  # the helper stops once the pairs are registered, or one of them raised
+        order = pair_order(features, estimator) if pairs == RANKED_PAIRS else [
+            (i, j) for i in range(v) for j in range(i + 1, v)]
+        for n, (i, j) in enumerate(order):
+            pair_features = None if features[i] is None else (features[i], features[j])
+            estimate = estimator.estimate(images[i], images[j], full[i], full[j], (frames[i], frames[j]),
+                                          pair_features)
+            if same_image(images[i], images[j]):  # a duplicate says nothing about where it was taken
+                failed = Registration.failed("the same image twice", estimator.method)
+                estimate = dataclasses.replace(estimate, registration=failed)
+            estimates[(i, j)] = estimate
             if progress is not None:
-                progress(len(order) - n - 1)  # the pairs not needed
-            break
-
-    done.set()
+                progress(1)
+            if pairs == RANKED_PAIRS and enough(estimates, v, order[n + 1 :]):
+                if progress is not None:
+                    progress(len(order) - n - 1)  # the pairs not needed
+                break
+    finally:
+        done.set()
 
     # Per-view layouts: median boundaries over the pairs registered.
     layouts = []

@@ -24,7 +24,9 @@ PAIR_ORDERS = (ALL_PAIRS, RANKED_PAIRS)
 # the others check the first). On the shared sample's six views of one open plan
 # (`python bench/multiview.py --data ../shared/zind_sample --pairs ranked|all`) 3 registers 13 of the 15
 # pairs, places all six views with the same rotations and gives the same plan as every pair (IoU with the
-# complete room 0.750 against 0.749); 2 registers 10 and the plan drops to 0.714.
+# complete room 0.750 against 0.749); 2 registers 10 and the plan drops to 0.714. On the 13 homes-world
+# validation rooms of five to eight views (`python bench/stopping.py --data homes_val2`) 3, 2 and 1 register
+# 190, 169 and 160 pairs, place 72 of the 77 views each, and give plans of mean IoU 0.608, 0.591, 0.586.
 CONFIDENT = 0.9
 MIN_REGISTERED = 3
 
@@ -55,6 +57,7 @@ def reconstruct(
     frames: list | None = None,
     partial: bool = False,
     pairs: str = RANKED_PAIRS,
+    min_registered: int = MIN_REGISTERED,
 ) -> Reconstruction:
     """Register every view to the first and fuse.
 
@@ -74,6 +77,8 @@ def reconstruct(
         partial: where some views cannot be registered, fuse those that are (view 0 and at least one
             other) instead of giving no plan.
         pairs: :data:`RANKED_PAIRS` or :data:`ALL_PAIRS`.
+        min_registered: with ranked pairs, the registered pairs each view needs before registration
+            stops (:data:`MIN_REGISTERED`).
     """
     if pairs not in PAIR_ORDERS:
         raise InputError(f"pairs must be one of {', '.join(PAIR_ORDERS)}, got {pairs!r}")
@@ -104,7 +109,7 @@ def reconstruct(
             estimates[(i, j)] = estimate
             if progress is not None:
                 progress(1)
-            if pairs == RANKED_PAIRS and enough(estimates, v, order[n + 1 :]):
+            if pairs == RANKED_PAIRS and enough(estimates, v, order[n + 1 :], min_registered):
                 if progress is not None:
                     progress(len(order) - n - 1)  # the pairs not needed
                 break
@@ -189,9 +194,10 @@ def pair_order(features: list, estimator: Estimator) -> list[tuple[int, int]]:
     return sorted(pairs, key=lambda p: -count[p])
 
 
-def enough(estimates: dict[tuple[int, int], PairEstimate], v: int, remaining: list[tuple[int, int]]) -> bool:
+def enough(estimates: dict[tuple[int, int], PairEstimate], v: int, remaining: list[tuple[int, int]],
+           min_registered: int = MIN_REGISTERED) -> bool:
     """Whether ranked registration may stop (:func:`reconstruct`): every view joined to view 0 through
-    registrations of confidence at least :data:`CONFIDENT`, and in at least :data:`MIN_REGISTERED` registered
+    registrations of confidence at least :data:`CONFIDENT`, and in at least ``min_registered`` registered
     pairs unless none of its pairs remain."""
     parent = list(range(v))
 
@@ -212,4 +218,4 @@ def enough(estimates: dict[tuple[int, int], PairEstimate], v: int, remaining: li
     if len({root(k) for k in range(v)}) > 1:
         return False
     left = {k for pair in remaining for k in pair}
-    return all(registered[k] >= MIN_REGISTERED or k not in left for k in range(v))
+    return all(registered[k] >= min_registered or k not in left for k in range(v))

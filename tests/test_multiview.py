@@ -24,6 +24,7 @@ def test_enough_needs_every_view_joined_by_confident_registrations():
     estimates[(0, 3)] = registered(0.92)
     # Joined, but views 0 and 2 are in two registered pairs and 3 pairs remain for them.
     assert not enough(estimates, 4, [(0, 2)])
+    assert enough(estimates, 4, [(0, 2)], min_registered=2)  # two are enough at 2
     estimates[(0, 2)] = registered(0.97)
     estimates[(1, 3)] = registered(0.97)
     assert enough(estimates, 4, [])  # every view in three registered pairs

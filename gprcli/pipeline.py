@@ -66,15 +66,16 @@ def read_inputs(
     return network_inputs(full, paths, estimator), full
 
 
-def measure_views(paths: list[str | os.PathLike], estimator: Estimator) -> tuple[list, list, list]:
-    """Every panorama's :func:`feature_image`, its wall direction (:meth:`Estimator.wall_frame`) and, for the
-    methods that match them, its SIFT features (:meth:`Estimator.view_features`, else None): the work that
-    needs no network, two views at a time (decoding, OpenCV and most of numpy release the GIL), with the
-    same results as one after another. A bad file raises :class:`InputError` naming it."""
+def measure_views(paths: list[str | os.PathLike], estimator: Estimator, sift: bool = True
+                  ) -> tuple[list, list, list]:
+    """Every panorama's :func:`feature_image`, its wall direction (:meth:`Estimator.wall_frame`) and, with
+    ``sift`` and for the methods that match them, its SIFT features (:meth:`Estimator.view_features`, else
+    None): the work that needs no network, two views at a time (decoding, OpenCV and most of numpy release
+    the GIL), with the same results as one after another. A bad file raises :class:`InputError` naming it."""
 
     def measure(path):
         (full,) = read_feature_images([path])
-        features = estimator.view_features(full) if estimator.method != "gprnet" else None
+        features = estimator.view_features(full) if sift and estimator.method != "gprnet" else None
         return full, estimator.wall_frame(full), features
 
     with ThreadPoolExecutor(max_workers=2) as pool:
@@ -151,16 +152,11 @@ def reconstruct_files(
     """:func:`reconstruct` on image files, named by their file names; the network loads while the images are
     decoded and their wall directions measured (as in :func:`register_files`)."""
     estimator.load_in_background()
-    # Decoding and the wall directions two views at a time; SIFT after them, in reconstruct (measure_views's
-    # two SIFTs at once gave no faster run and 90 MB more memory). `gpr reconstruct` of the shared sample's
-    # six views, alternated: 10.05 / 9.74 / 9.63 s against 10.28 / 10.15 / 9.77 s one view at a time, the
+    # SIFT after the decoding, in reconstruct, one view at a time (two at once gave no faster run and 90 MB
+    # more memory). Decoding and the wall directions two at a time: `gpr reconstruct` of the shared sample's
+    # six views, alternated, 10.05 / 9.74 / 9.63 s against 10.28 / 10.15 / 9.77 s one view at a time, the
     # same room JSON; peak RSS (/usr/bin/time) 797 against 769 MB.
-    def measure(path):
-        (full,) = read_feature_images([path])
-        return full, estimator.wall_frame(full)
-
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        full, frames = (list(m) for m in zip(*pool.map(measure, paths), strict=True))
+    full, frames, _ = measure_views(paths, estimator, sift=False)
     images = network_inputs(full, paths, estimator)
     names = [Path(p).name for p in paths]
     return reconstruct(images, estimator, names, camera_height_m, full, progress, frames, partial, pairs)

@@ -9,7 +9,7 @@ Pipeline:
    resolution. Crops overlap; a keypoint is kept only in the crop whose centre is nearest to its ray
    (otherwise one point would appear twice and fail the ratio test). Keypoints become unit bearings in
    the panorama's camera frame (``gprcli.geometry.equirect``).
-2. Matching: RootSIFT descriptors, Lowe's ratio test (0.8) from A to B and a mutual-nearest check.
+2. Matching: RootSIFT descriptors, Lowe's ratio test from A to B and a mutual-nearest check.
 3. Pose: :func:`gprcli.geometry.upright.ransac_upright` gives the yaw and the direction of B's centre
    (same camera height: 2 DoF), with cheirality.
 4. Translation length. Bearings cannot give it. With the views' layouts (per-column horizon depth of the
@@ -244,27 +244,72 @@ def extract_features(image: np.ndarray, config: SiftConfig = SiftConfig()) -> tu
     return Features(np.concatenate(bearings), desc), width
 
 
+# Rows of A's descriptors compared with all of B's at once in match_descriptors: 1024 rows against 3000
+# descriptors is a 12 MB block of distances.
+MATCH_BLOCK = 1024
+# Squared distances from the matrix product are off by float32 rounding of |a|^2 + |b|^2 (about 1e-7 for
+# RootSIFT); where a decision rests on a smaller difference than this, the distances are computed directly.
+NEAR_TIE = 1e-5
+
+
+def _two_nearest(sq: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Along ``axis`` of a block of squared distances: the nearest's index, its and the second's distance
+    (inf where there is no second). ``sq`` is left as it was."""
+    index = sq.argmin(axis)
+    at = (index, np.arange(sq.shape[1])) if axis == 0 else (np.arange(sq.shape[0]), index)
+    nearest = sq[at]
+    sq[at] = np.inf
+    second = sq.min(axis)
+    sq[at] = nearest
+    return index, nearest, second
+
+
+def _exact_two_nearest(query: np.ndarray, pool: np.ndarray) -> tuple[int, float, float]:
+    d = np.sqrt(np.square(pool - query[None, :]).sum(1))
+    order = np.argsort(d, kind="stable")[:2]
+    return int(order[0]), float(d[order[0]]) ** 2, float(d[order[1]]) ** 2 if len(order) > 1 else np.inf
+
+
 def match_descriptors(
     desc_a: np.ndarray, desc_b: np.ndarray, ratio: float = 0.8, mutual: bool = True
 ) -> tuple[np.ndarray, np.ndarray]:
     """Nearest-neighbour matches A -> B passing Lowe's ratio test (and, if ``mutual``, B -> A agrees).
+
+    Brute force, as OpenCV's ``BFMatcher`` (L2), but the squared distances ``|a|^2 + |b|^2 - 2 a.b`` of a
+    block of A's descriptors to all of B's come from one matrix product, which gives both directions:
+    each row's two nearest for the ratio test and, across the blocks, each of B's two nearest in A for
+    the mutual check. Where a ratio test or a nearest neighbour rests on a difference within
+    :data:`NEAR_TIE`, those distances are computed directly.
 
     Returns:
         Index arrays (M,) into A's and B's descriptors.
     """
     if len(desc_a) < 2 or len(desc_b) < 2:
         return np.zeros(0, int), np.zeros(0, int)
-    matcher = cv2.BFMatcher(cv2.NORM_L2)
-    knn = matcher.knnMatch(desc_a, desc_b, k=2)
-    ia, ib, d1, d2 = (np.array([[m[0].queryIdx, m[0].trainIdx, m[0].distance, m[1].distance] for m in knn
-                                if len(m) == 2]).T if knn else np.zeros((4, 0)))
-    keep = d1 < ratio * d2
-    ia, ib = ia[keep].astype(int), ib[keep].astype(int)
+    a = np.asarray(desc_a, np.float32)
+    b = np.asarray(desc_b, np.float32)
+    norms_b = np.einsum("ij,ij->i", b, b)
+    first, d1, d2 = np.empty(len(a), int), np.empty(len(a), np.float32), np.empty(len(a), np.float32)
+    back = np.zeros(len(b), int)  # each of B's nearest in A, its squared distance and the second's
+    back1, back2 = np.full(len(b), np.inf, np.float32), np.full(len(b), np.inf, np.float32)
+    for start in range(0, len(a), MATCH_BLOCK):
+        block = a[start : start + MATCH_BLOCK]
+        rows = slice(start, start + len(block))
+        sq = np.einsum("ij,ij->i", block, block)[:, None] + norms_b[None, :] - 2.0 * (block @ b.T)
+        np.maximum(sq, 0.0, out=sq)
+        first[rows], d1[rows], d2[rows] = _two_nearest(sq, 1)
+        index, near, second = _two_nearest(sq, 0)
+        closer = near < back1
+        back2 = np.where(closer, np.minimum(back1, second), np.minimum(back2, near))
+        back[closer], back1[closer] = index[closer] + start, near[closer]
+    for r in np.flatnonzero((d2 - d1 < NEAR_TIE) | (np.abs(d1 - ratio**2 * d2) < NEAR_TIE)):
+        first[r], d1[r], d2[r] = _exact_two_nearest(a[r], b)
+    keep = np.sqrt(d1) < ratio * np.sqrt(d2)
+    ia, ib = np.flatnonzero(keep), first[keep]
     if mutual and len(ia):
-        back = matcher.match(desc_b, desc_a)
-        best_a = np.full(len(desc_b), -1)
-        best_a[[m.queryIdx for m in back]] = [m.trainIdx for m in back]
-        keep = best_a[ib] == ia
+        for c in np.unique(ib[(back2 - back1)[ib] < NEAR_TIE]):
+            back[c] = _exact_two_nearest(b[c], a)[0]
+        keep = back[ib] == ia
         ia, ib = ia[keep], ib[keep]
     return ia, ib
 

@@ -157,6 +157,37 @@ def test_match_descriptors_ratio_and_mutual():
     assert len(empty[0]) == 0
 
 
+def _brute_force(a, b, ratio):
+    """OpenCV's brute-force matcher: the reference for match_descriptors."""
+    matcher = cv2.BFMatcher(cv2.NORM_L2)
+    knn = [m for m in matcher.knnMatch(a, b, k=2) if len(m) == 2]
+    pairs = {(m[0].queryIdx, m[0].trainIdx) for m in knn if m[0].distance < ratio * m[1].distance}
+    back = {m.queryIdx: m.trainIdx for m in matcher.match(b, a)}
+    return {(i, j) for i, j in pairs if back[j] == i}
+
+
+@pytest.mark.parametrize("block", [64, 1024])
+def test_match_descriptors_finds_what_a_brute_force_matcher_finds(monkeypatch, block):
+    import gprcli.registration.sift as sift
+
+    monkeypatch.setattr(sift, "MATCH_BLOCK", block)  # one block, or several
+    rng = np.random.default_rng(3)
+
+    def rootsift(n):
+        d = rng.random((n, 128)).astype(np.float32) ** 4
+        return np.sqrt(d / d.sum(1, keepdims=True))
+
+    a = rootsift(300)
+    b = np.concatenate([a[:120] + rng.normal(scale=0.02, size=(120, 128)).astype(np.float32), rootsift(200)])
+    # Near-twins, closer than the matrix product's rounding: the distances are computed directly there.
+    a[200] = a[10] + 1e-5
+    b[250] = b[30] + 1e-5
+    for ratio in (0.8, 0.9, 0.95):
+        ia, ib = match_descriptors(a, b, ratio)
+        assert set(zip(ia.tolist(), ib.tolist(), strict=True)) == _brute_force(a, b, ratio)
+    assert len(match_descriptors(a, b, 0.9)[0]) > 50
+
+
 def test_robust_scale_finds_the_wall_mode():
     rng = np.random.default_rng(1)
     on_walls = 1.3 * np.exp(rng.normal(scale=0.01, size=60))

@@ -340,11 +340,12 @@ class Estimator:
         return self._features.get(full, lambda image: extract_features(image, self.sift_config))
 
     def estimate(self, image_a: np.ndarray, image_b: np.ndarray, full_a=None, full_b=None,
-                 frames: tuple | None = None, features: tuple | None = None) -> PairEstimate:
+                 frames: tuple | None = None, features: tuple | None = None, matches=None) -> PairEstimate:
         """Register B to A: ``image_a``/``image_b`` at the network's input size, ``full_a``/``full_b`` at
         up to ``gprcli.pipeline.FEATURE_SIZE`` (:func:`gprcli.pipeline.feature_image`; default: the same
-        images) for SIFT and the wall directions; ``frames``: the views' :meth:`wall_frame` and
-        ``features`` their :func:`~gprcli.registration.sift.extract_features`, if already computed."""
+        images) for SIFT and the wall directions; ``frames``: the views' :meth:`wall_frame`, ``features``
+        their :func:`~gprcli.registration.sift.extract_features` and ``matches`` the pair's
+        :func:`~gprcli.registration.sift.match_features` of them, if already computed."""
         full_a = image_a if full_a is None else full_a
         full_b = image_b if full_b is None else full_b
         if frames is None:
@@ -360,10 +361,9 @@ class Estimator:
         network = estimate_refined(raw, self.refined(raw, full_a, full_b), self.layout_config,
                                    self.ransac_config, frames)
         prediction = network.prediction
-        matches = None
-        if features is None and self.method != "gprnet":  # gprnet matches only where its pose snaps
+        if matches is None and features is None and self.method != "gprnet":  # gprnet matches only where its pose snaps
             features = (self.view_features(full_a), self.view_features(full_b))
-        if features is not None:
+        if matches is None and features is not None:
             from gprcli.registration.sift import match_features
 
             matches = match_features(*features, self.sift_config)

@@ -20,13 +20,7 @@ from gprcli.registration import Registration
 ALL_PAIRS, RANKED_PAIRS = "all", "ranked"
 PAIR_ORDERS = (ALL_PAIRS, RANKED_PAIRS)
 # With ranked pairs, registration stops once every view is joined to view 0 through registrations at least
-# this confident and is in at least MIN_REGISTERED registered pairs (its layout is the median over them;
-# the others check the first). On the shared sample's six views of one open plan
-# (`python bench/multiview.py --data ../shared/zind_sample --pairs ranked|all`) 3 registers 13 of the 15
-# pairs, places all six views with the same rotations and gives the same plan as every pair (IoU with the
-# complete room 0.750 against 0.749); 2 registers 10 and the plan drops to 0.714. On the 13 homes-world
-# validation rooms of five to eight views (`python bench/stopping.py --data homes_val2`) 3, 2 and 1 register
-# 190, 169 and 160 pairs, place 72 of the 77 views each, and give plans of mean IoU 0.608, 0.591, 0.586.
+# this confident and needs no more pairs to check it (StopRule).
 CONFIDENT = 0.9
 MIN_REGISTERED = 3
 
@@ -47,6 +41,93 @@ class Reconstruction:
         return [i for i, p in enumerate(self.poses) if p is None]
 
 
+@dataclass(frozen=True)
+class StopRule:
+    """When ranked registration stops, and which pairs it skips (:func:`reconstruct`).
+
+    The defaults were chosen on the 13 homes-world validation rooms of five to eight views (``python
+    bench/stopping.py --data homes_val2 --values 3,3f2s,3f1s,3f1st4,3f1st6``): 3 registered pairs alone
+    register 190 pairs, place 72 of the 77 views and give plans of mean IoU 0.608 with the complete room;
+    with a view settled after one failed pair and the settled views' pairs skipped, 166 pairs, 72 views,
+    0.609; giving up a view after 6 tries, 165, 72, 0.610; after 4, 152 pairs but 71 views. Confirmed on
+    the shared sample's six views (``--data ../shared/zind_sample``: 12 pairs instead of 13, all six placed,
+    IoU 0.750 against 0.748) and on a 10-view ``homes_test`` room (tour ``s9700_00036``: 19 pairs instead
+    of 44, all ten placed, IoU 0.812 against 0.800). 2 registered pairs instead of 3 cost plan quality
+    (``2s``: 153 pairs, 0.594).
+
+    Attributes:
+        min_registered: the registered pairs a view needs (its layout is the median over them; the others
+            check the first): :data:`MIN_REGISTERED`.
+        max_failed: a view whose pairs failed this many times needs no more, once it is joined
+            (None: never). A view that sees few of the others keeps failing with them.
+        skip_settled: a pair whose two views need no more pairs and are already joined to each other
+            through confident registrations is not registered: it can neither join nor check a view.
+        max_tries: a view not yet joined to view 0 after this many of its pairs were registered is given
+            up (None: never): its other pairs are skipped and registration no longer waits for it. Its
+            pairs come in the order of their SIFT matches, so the first ones are its likeliest partners.
+    """
+
+    min_registered: int = MIN_REGISTERED
+    max_failed: int | None = 1
+    skip_settled: bool = True
+    max_tries: int | None = 6
+
+
+class Tally:
+    """What the registered pairs have given so far, for the :class:`StopRule`: each view's registered and
+    failed pairs, and which views are joined through registrations of confidence at least
+    :data:`CONFIDENT` (a union-find)."""
+
+    def __init__(self, v: int, rule: StopRule = StopRule()):
+        self.rule = rule
+        self.registered = [0] * v
+        self.failed = [0] * v
+        self._parent = list(range(v))
+
+    def root(self, k: int) -> int:
+        while self._parent[k] != k:
+            self._parent[k] = self._parent[self._parent[k]]
+            k = self._parent[k]
+        return k
+
+    def add(self, i: int, j: int, registration: Registration) -> None:
+        counts = self.registered if registration.ok else self.failed
+        counts[i] += 1
+        counts[j] += 1
+        if registration.ok and registration.confidence >= CONFIDENT:
+            self._parent[self.root(i)] = self.root(j)
+
+    def settled(self, k: int) -> bool:
+        """Whether view ``k`` needs no more pairs to check it (it may still need one to join)."""
+        rule = self.rule
+        return self.registered[k] >= rule.min_registered or (
+            rule.max_failed is not None and self.failed[k] >= rule.max_failed)
+
+    def joined(self, k: int) -> bool:
+        return self.root(k) == self.root(0)
+
+    def given_up(self, k: int) -> bool:
+        """Whether view ``k`` is left unjoined (:attr:`StopRule.max_tries`)."""
+        tries = self.rule.max_tries
+        return tries is not None and self.registered[k] + self.failed[k] >= tries and not self.joined(k)
+
+    def needed(self, i: int, j: int) -> bool:
+        """Whether the pair may still add something: see :attr:`StopRule.skip_settled` and
+        :attr:`StopRule.max_tries`."""
+        if self.given_up(i) or self.given_up(j):
+            return False
+        return not (self.rule.skip_settled and self.settled(i) and self.settled(j) and self.root(i) == self.root(j))
+
+    def enough(self, remaining: list[tuple[int, int]]) -> bool:
+        """Every view joined to view 0 (or given up) and settled, or with none of its pairs left in
+        ``remaining``."""
+        v = len(self.registered)
+        if not all(self.joined(k) or self.given_up(k) for k in range(v)):
+            return False
+        left = {k for pair in remaining for k in pair}
+        return all(self.settled(k) or k not in left or self.given_up(k) for k in range(v))
+
+
 def reconstruct(
     images: list[np.ndarray],
     estimator: Estimator,
@@ -57,14 +138,16 @@ def reconstruct(
     frames: list | None = None,
     partial: bool = False,
     pairs: str = RANKED_PAIRS,
-    min_registered: int = MIN_REGISTERED,
+    stop: StopRule = StopRule(),
 ) -> Reconstruction:
     """Register every view to the first and fuse.
 
     Pairs of views are registered (:func:`pair_order`): with ``pairs="all"`` every pair; with
     ``"ranked"`` the pairs that share the most SIFT matches first, until every view is joined to view 0
-    through registrations of confidence at least :data:`CONFIDENT` and is in :data:`MIN_REGISTERED`
-    registered pairs (or its pairs run out). The poses are chained along the most confident
+    through registrations of confidence at least :data:`CONFIDENT` and needs no more pairs to check it
+    (``stop``, :class:`StopRule`: in :data:`MIN_REGISTERED` registered pairs, or one of its pairs failed,
+    or its pairs ran out), skipping the pairs that can add nothing and giving up a view that 6 pairs did
+    not join. The poses are chained along the most confident
     registrations (a maximum spanning tree grown from view 0, Prim's algorithm), so a view that does not
     see view 0 well can still join through another. Each view's layout is the median of its boundaries
     over the pairs it is in.
@@ -77,8 +160,7 @@ def reconstruct(
         partial: where some views cannot be registered, fuse those that are (view 0 and at least one
             other) instead of giving no plan.
         pairs: :data:`RANKED_PAIRS` or :data:`ALL_PAIRS`.
-        min_registered: with ranked pairs, the registered pairs each view needs before registration
-            stops (:data:`MIN_REGISTERED`).
+        stop: with ranked pairs, when registration stops and which pairs it skips.
     """
     if pairs not in PAIR_ORDERS:
         raise InputError(f"pairs must be one of {', '.join(PAIR_ORDERS)}, got {pairs!r}")
@@ -97,19 +179,26 @@ def reconstruct(
                      name="gprcli-views").start()
     estimates: dict[tuple[int, int], PairEstimate] = {}
     try:  # the helper stops once the pairs are registered, or one of them raised
-        order = pair_order(features, estimator) if pairs == RANKED_PAIRS else [
+        matched: dict[tuple[int, int], object] = {}  # each pair's SIFT matches, made once
+        order = pair_order(features, estimator, matched) if pairs == RANKED_PAIRS else [
             (i, j) for i in range(v) for j in range(i + 1, v)]
+        tally = Tally(v, stop)
         for n, (i, j) in enumerate(order):
+            if pairs == RANKED_PAIRS and not tally.needed(i, j):
+                if progress is not None:
+                    progress(1)
+                continue
             pair_features = None if features[i] is None else (features[i], features[j])
             estimate = estimator.estimate(images[i], images[j], full[i], full[j], (frames[i], frames[j]),
-                                          pair_features)
+                                          pair_features, matched.get((i, j)))
             if same_image(images[i], images[j]):  # a duplicate says nothing about where it was taken
                 failed = Registration.failed("the same image twice", estimator.method)
                 estimate = dataclasses.replace(estimate, registration=failed)
             estimates[(i, j)] = estimate
+            tally.add(i, j, estimate.registration)
             if progress is not None:
                 progress(1)
-            if pairs == RANKED_PAIRS and enough(estimates, v, order[n + 1 :], min_registered):
+            if pairs == RANKED_PAIRS and tally.enough(order[n + 1 :]):
                 if progress is not None:
                     progress(len(order) - n - 1)  # the pairs not needed
                 break
@@ -180,42 +269,28 @@ def _prepare_views(estimator: Estimator, images: list[np.ndarray], full: list[np
         return
 
 
-def pair_order(features: list, estimator: Estimator) -> list[tuple[int, int]]:
+def pair_order(features: list, estimator: Estimator, matched: dict | None = None) -> list[tuple[int, int]]:
     """Every pair (i < j) of the views, those whose SIFT features (one per view, as
     :func:`~gprcli.registration.sift.extract_features` gives them) match most often first; in index order
-    where a view has no features."""
+    where a view has no features. ``matched``, where given, receives each pair's matches, for its
+    registration."""
     v = len(features)
     pairs = [(i, j) for i in range(v) for j in range(i + 1, v)]
     if any(f is None for f in features):
         return pairs
     from gprcli.registration.sift import match_features
 
-    count = {(i, j): len(match_features(features[i], features[j], estimator.sift_config)) for i, j in pairs}
-    return sorted(pairs, key=lambda p: -count[p])
+    matched = {} if matched is None else matched
+    for i, j in pairs:
+        matched[(i, j)] = match_features(features[i], features[j], estimator.sift_config)
+    return sorted(pairs, key=lambda p: -len(matched[p]))
 
 
 def enough(estimates: dict[tuple[int, int], PairEstimate], v: int, remaining: list[tuple[int, int]],
-           min_registered: int = MIN_REGISTERED) -> bool:
-    """Whether ranked registration may stop (:func:`reconstruct`): every view joined to view 0 through
-    registrations of confidence at least :data:`CONFIDENT`, and in at least ``min_registered`` registered
-    pairs unless none of its pairs remain."""
-    parent = list(range(v))
-
-    def root(k: int) -> int:
-        while parent[k] != k:
-            parent[k] = parent[parent[k]]
-            k = parent[k]
-        return k
-
-    registered = [0] * v
+           rule: StopRule = StopRule()) -> bool:
+    """Whether ranked registration may stop after ``estimates`` with ``remaining`` pairs untried
+    (:meth:`Tally.enough`)."""
+    tally = Tally(v, rule)
     for (i, j), est in estimates.items():
-        reg = est.registration
-        if reg.ok:
-            registered[i] += 1
-            registered[j] += 1
-            if reg.confidence >= CONFIDENT:
-                parent[root(i)] = root(j)
-    if len({root(k) for k in range(v)}) > 1:
-        return False
-    left = {k for pair in remaining for k in pair}
-    return all(registered[k] >= min_registered or k not in left for k in range(v))
+        tally.add(i, j, est.registration)
+    return tally.enough(remaining)

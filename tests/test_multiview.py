@@ -5,7 +5,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from gprcli.geometry.pose import Pose
-from gprcli.multiview import enough, pair_order
+from gprcli.multiview import StopRule, Tally, enough, pair_order
 from gprcli.registration import Registration
 
 
@@ -17,20 +17,25 @@ def refused() -> SimpleNamespace:
     return SimpleNamespace(registration=Registration.failed("undecided", "auto"))
 
 
+# Only the registered pairs per view decide: no view settled by a failure, none given up, no pair skipped.
+PLAIN = StopRule(max_failed=None, skip_settled=False, max_tries=None)
+
+
 def test_enough_needs_every_view_joined_by_confident_registrations():
     # Four views: 0-1 and 1-2 confident, 3 only through a weak one.
     estimates = {(0, 1): registered(0.95), (1, 2): registered(0.99), (2, 3): registered(0.6)}
-    assert not enough(estimates, 4, [])
+    assert not enough(estimates, 4, [], PLAIN)
     estimates[(0, 3)] = registered(0.92)
     # Joined, but views 0 and 2 are in two registered pairs and 3 pairs remain for them.
-    assert not enough(estimates, 4, [(0, 2)])
-    assert enough(estimates, 4, [(0, 2)], min_registered=2)  # two are enough at 2
+    assert not enough(estimates, 4, [(0, 2)], PLAIN)
+    assert enough(estimates, 4, [(0, 2)], StopRule(min_registered=2))  # two are enough at 2
     estimates[(0, 2)] = registered(0.97)
     estimates[(1, 3)] = registered(0.97)
-    assert enough(estimates, 4, [])  # every view in three registered pairs
+    assert enough(estimates, 4, [], PLAIN)  # every view in three registered pairs
     estimates[(1, 3)] = refused()
-    assert not enough(estimates, 4, [(1, 3)])
-    assert enough(estimates, 4, [])  # its pairs ran out: nothing more to try
+    assert not enough(estimates, 4, [(1, 3)], PLAIN)
+    assert enough(estimates, 4, [(1, 3)])  # by default a failed pair settles its views
+    assert enough(estimates, 4, [], PLAIN)  # its pairs ran out: nothing more to try
 
 
 def test_pair_order_puts_the_pairs_with_most_matches_first(monkeypatch):
@@ -40,5 +45,44 @@ def test_pair_order_puts_the_pairs_with_most_matches_first(monkeypatch):
     features = [np.array([0]), np.array([1]), np.array([2])]
     monkeypatch.setattr(sift, "match_features",
                         lambda a, b, config: [None] * shared[(int(a[0]), int(b[0]))])
-    assert pair_order(features, SimpleNamespace(sift_config=None)) == [(0, 2), (1, 2), (0, 1)]
+    matched = {}
+    assert pair_order(features, SimpleNamespace(sift_config=None), matched) == [(0, 2), (1, 2), (0, 1)]
+    assert {pair: len(m) for pair, m in matched.items()} == shared  # kept for the pairs' registration
     assert pair_order([None, None], SimpleNamespace(sift_config=None)) == [(0, 1)]
+
+
+def test_a_view_that_keeps_failing_is_settled_after_max_failed():
+    tally = Tally(3, StopRule(min_registered=2, max_failed=2))
+    tally.add(0, 1, registered(0.95).registration)
+    tally.add(0, 2, registered(0.95).registration)
+    tally.add(1, 2, refused().registration)
+    assert not tally.settled(1) and not tally.enough([(1, 3)])
+    tally.add(1, 2, refused().registration)  # its second failure
+    assert tally.settled(1) and tally.settled(2)  # 2 also: two registered pairs
+    assert tally.enough([(1, 2)])
+
+
+def test_pairs_of_settled_joined_views_are_skipped_only_with_skip_settled():
+    for skip in (False, True):
+        tally = Tally(4, StopRule(min_registered=1, skip_settled=skip))
+        tally.add(0, 1, registered(0.95).registration)
+        tally.add(2, 3, registered(0.95).registration)
+        assert tally.needed(0, 2)  # two groups not joined yet: the pair may join them
+        tally.add(1, 2, registered(0.95).registration)
+        assert tally.needed(0, 3) is not skip  # joined and settled: nothing to add
+        tally.add(0, 2, registered(0.5).registration)
+        assert tally.needed(1, 3) is not skip
+
+
+def test_a_view_that_does_not_join_is_given_up_after_max_tries():
+    tally = Tally(4, StopRule(min_registered=1, max_tries=2))
+    tally.add(0, 1, registered(0.95).registration)
+    tally.add(1, 2, registered(0.95).registration)
+    tally.add(0, 3, refused().registration)
+    assert not tally.given_up(3) and tally.needed(1, 3) and not tally.enough([(1, 3), (2, 3)])
+    tally.add(1, 3, registered(0.6).registration)  # registered, but not confidently enough to join
+    assert tally.given_up(3) and not tally.needed(2, 3)
+    assert tally.enough([(2, 3)])  # registration no longer waits for it
+    joined = Tally(2, StopRule(max_tries=1))
+    joined.add(0, 1, registered(0.95).registration)
+    assert not joined.given_up(1)  # a joined view is never given up

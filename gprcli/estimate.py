@@ -22,6 +22,7 @@ import logging
 import math
 import os
 import threading
+from concurrent.futures import Future
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -344,7 +345,8 @@ class Estimator:
         """Register B to A: ``image_a``/``image_b`` at the network's input size, ``full_a``/``full_b`` at
         up to ``gprcli.pipeline.FEATURE_SIZE`` (:func:`gprcli.pipeline.feature_image`; default: the same
         images) for SIFT and the wall directions; ``frames``: the views' :meth:`wall_frame`, ``features``
-        their :func:`~gprcli.registration.sift.extract_features` and ``matches`` the pair's
+        their :func:`~gprcli.registration.sift.extract_features` (or a future of them, still being
+        computed: it is waited for after the network's part) and ``matches`` the pair's
         :func:`~gprcli.registration.sift.match_features` of them, if already computed."""
         full_a = image_a if full_a is None else full_a
         full_b = image_b if full_b is None else full_b
@@ -365,6 +367,9 @@ class Estimator:
             features = (self.view_features(full_a), self.view_features(full_b))
         if matches is None and features is not None:
             from gprcli.registration.sift import match_features
+
+            if isinstance(features, Future):
+                features = features.result()
 
             matches = match_features(*features, self.sift_config)
         if self.method == "gprnet":

@@ -125,16 +125,20 @@ def register_files(
 ) -> PairEstimate:
     """Register panorama B to panorama A (files); the same image twice fails with a reason.
 
-    The network loads on a thread while the images are decoded and their wall directions (and, for the
-    methods that match them, SIFT features) computed: the same result as :meth:`Estimator.estimate` on
-    :func:`read_inputs`, sooner from a cold start (``python bench/pipeline.py``).
+    The network loads on a thread while the images are decoded and their wall directions computed; the
+    SIFT features (for the methods that match them) are computed on a thread while the network's part
+    runs: the same result as :meth:`Estimator.estimate` on :func:`read_inputs`, sooner from a cold start
+    (``python bench/cold.py``).
     """
     estimator.load_in_background()
     paths = [path_a, path_b]
-    full, frames, features = measure_views(paths, estimator)
-    features = None if features[0] is None else tuple(features)
-    image_a, image_b = network_inputs(full, paths, estimator)
-    estimate = estimator.estimate(image_a, image_b, *full, frames=tuple(frames), features=features)
+    full, frames, _ = measure_views(paths, estimator, sift=False)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        features = None
+        if estimator.method != "gprnet":
+            features = pool.submit(lambda: tuple(estimator.view_features(f) for f in full))
+        image_a, image_b = network_inputs(full, paths, estimator)
+        estimate = estimator.estimate(image_a, image_b, *full, frames=tuple(frames), features=features)
     if same_image(image_a, image_b):
         reason = "the two panoramas are the same image: nothing to register"
         return dataclasses.replace(estimate, registration=Registration.failed(reason, estimator.method))

@@ -341,7 +341,8 @@ class Estimator:
         return self._features.get(full, lambda image: extract_features(image, self.sift_config))
 
     def estimate(self, image_a: np.ndarray, image_b: np.ndarray, full_a=None, full_b=None,
-                 frames: tuple | None = None, features: tuple | None = None, matches=None) -> PairEstimate:
+                 frames: tuple | None = None, features: tuple | Future | None = None,
+                 matches: Matches | None = None) -> PairEstimate:
         """Register B to A: ``image_a``/``image_b`` at the network's input size, ``full_a``/``full_b`` at
         up to ``gprcli.pipeline.FEATURE_SIZE`` (:func:`gprcli.pipeline.feature_image`; default: the same
         images) for SIFT and the wall directions; ``frames``: the views' :meth:`wall_frame`, ``features``

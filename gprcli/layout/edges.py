@@ -6,8 +6,17 @@ edge that no camera saw as a wall. Drawing and dimensioning it as a wall puts wa
 in the room (a kitchen seen past a hallway's corner gets diagonal "walls" metres long).
 
 - One view (:func:`layout_edge_kinds`): an edge of the wall fit is a wall where boundary points support
-  it (:attr:`gprcli.layout.walls.Wall.points`), an occlusion where the fit joined two walls' ends across
-  columns that saw neither. An outline without a wall fit (``raw``, ``manhattan``) is read geometrically:
+  it (:attr:`gprcli.layout.walls.Wall.points`) and it runs along the room's wall directions, an
+  occlusion where the fit joined two walls' ends across columns that saw neither. A fitted edge further
+  off the room's directions than the fit may turn a wall (:data:`MAX_OFF_GRID_DEG`) is not a wall the
+  camera saw either: rooms have their walls at right angles, and such a diagonal is the fit's straight
+  line across a stretch it could not resolve (a corner the boundary rounds off, a kitchen seen past a
+  hallway's corner). On the 16 shared real views 0.665 of the length marked wall lay within 0.15 camera
+  heights of an annotated wall and 0.669 of the annotated walls were found as wall; with those diagonals
+  marked occlusions, 0.719 and 0.643 (``python bench/walls.py --data ../shared/zind_sample``). It was
+  chosen on the homes world's validation views (``--data homes_val2``: 0.727 and 0.603 against 0.779 and
+  0.578) and holds on the rooms world's test views (``--data synth_test``: 0.825 and 0.838 against 0.870
+  and 0.815). An outline without a wall fit (``raw``, ``manhattan``) is read geometrically:
   an edge that runs within ``max_grazing_deg`` of the camera's ray through its middle is the jump in
   depth between two neighbouring columns (an occlusion), not a wall seen across them.
 - Several views (:func:`outline_edge_kinds`): an edge of the fused outline is what the views' edges that
@@ -25,8 +34,14 @@ import math
 
 import numpy as np
 
+from gprcli.layout.walls import WallConfig
+
 WALL, OPENING, OCCLUSION = "wall", "opening", "occlusion"
 EDGE_KINDS = (WALL, OPENING, OCCLUSION)
+# A fitted edge further than this from the room's wall directions (or their perpendicular) is no wall the
+# camera saw: the angle up to which the wall fit turns a wall onto them (WallConfig.snap_deg), so that the
+# fit's own line between a wall that is off by noise and a diagonal wall decides it.
+MAX_OFF_GRID_DEG = WallConfig().snap_deg
 # Without a wall fit, an edge this close to the direction of the camera's ray through it is an occlusion:
 # at 10 deg one of the network's 256 columns (1.4 deg) spans a stretch of wall 6 times longer than it
 # would face on (1 / sin 10 deg), so a wall seen that obliquely is placed no better than the jump beside it.
@@ -47,18 +62,28 @@ def grazing_deg(polygon: np.ndarray, camera: np.ndarray = np.zeros(2)) -> np.nda
     return np.degrees(np.arctan2(cross, dot))
 
 
-def layout_edge_kinds(polygon: np.ndarray, walls=None, max_grazing_deg: float = MAX_GRAZING_DEG) -> tuple[str, ...]:
+def off_grid_deg(angle: float, direction: float) -> float:
+    """How far (degrees, in [0, 45]) a plan angle is from a wall direction or its perpendicular (radians)."""
+    turn = math.degrees(angle - direction) % 90.0
+    return min(turn, 90.0 - turn)
+
+
+def layout_edge_kinds(polygon: np.ndarray, walls=None, max_grazing_deg: float = MAX_GRAZING_DEG,
+                      max_off_grid_deg: float = MAX_OFF_GRID_DEG) -> tuple[str, ...]:
     """The kind of each edge of one view's outline, in the view's own frame (camera at the origin).
 
     Args:
         polygon: (K, 2) the view's outline (X, Z), :attr:`gprcli.layout.view.Layout.polygon`.
         walls: its :class:`~gprcli.layout.walls.WallFit` when the outline is that fit, else None.
         max_grazing_deg: without a fit, an edge closer than this to the camera's ray is an occlusion.
+        max_off_grid_deg: with a fit, an edge further than this from its wall direction
+            (:attr:`~gprcli.layout.walls.WallFit.direction`) is an occlusion.
     Returns:
         K kinds, ``"wall"`` or ``"occlusion"`` (one view cannot tell an opening from a wall).
     """
     if walls is not None and len(walls.walls) == len(polygon) and np.allclose(walls.polygon, polygon):
-        return tuple(WALL if w.points > 0 else OCCLUSION for w in walls.walls)
+        return tuple(WALL if w.points > 0 and off_grid_deg(w.angle, walls.direction) <= max_off_grid_deg
+                     else OCCLUSION for w in walls.walls)
     return tuple(OCCLUSION if angle < max_grazing_deg else WALL for angle in grazing_deg(polygon))
 
 

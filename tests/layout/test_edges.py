@@ -143,3 +143,22 @@ def test_rendered_homes_exact_boundaries_give_walls_on_the_annotated_walls(tmp_p
     on, marked, found, annotated = totals
     assert with_occlusions >= 3
     assert on / marked > 0.95 and found / annotated > 0.9  # 0.976 and 0.929 when written
+
+
+def test_a_fitted_diagonal_is_no_wall_of_a_room_with_walls_at_right_angles():
+    from gprcli.layout.edges import MAX_OFF_GRID_DEG, off_grid_deg
+    from gprcli.layout.walls import Wall, WallFit
+
+    assert off_grid_deg(math.radians(100.0), math.radians(10.0)) == pytest.approx(0.0, abs=1e-9)
+    assert off_grid_deg(math.radians(40.0), 0.0) == pytest.approx(40.0)
+    assert off_grid_deg(math.radians(-50.0), 0.0) == pytest.approx(40.0)
+    # A square room whose fit cut one corner with a line of points at 45 deg, and a pentagon with a wall
+    # turned just within the fit's snapping angle.
+    for tilt, expected in ((45.0, OCCLUSION), (MAX_OFF_GRID_DEG - 1.0, WALL)):
+        t = math.radians(tilt)
+        cut = np.array([[2.0, -2.0], [2.0, 1.0], [2.0 - 1.0 * math.cos(t), 1.0 + 1.0 * math.sin(t)]])
+        ring = np.concatenate([cut, [[-2.0, 2.0], [-2.0, -2.0]]])
+        walls = WallFit(tuple(Wall(a, b, 10, 0.01, False) for a, b in zip(ring, np.roll(ring, -1, 0), strict=True)),
+                        direction=0.0)
+        kinds = layout_edge_kinds(ring, walls)
+        assert kinds[1] == expected and set(kinds[:1] + kinds[3:]) == {WALL}

@@ -481,15 +481,13 @@ def reconstruct_command(
                                        pairs="all" if all_pairs else "ranked")
         view_names = [p.name for p in images]
         if result.unregistered:
-            names = ", ".join(str(images[i]) for i in result.unregistered)
-            reasons = sorted({e.registration.reason for (i, j), e in result.estimates.items()
-                              if not e.registration.ok and {i, j} & set(result.unregistered)})
+            why = "; ".join(_why_unregistered(k, images, result) for k in result.unregistered)
             if result.plan is None:
-                typer.echo(f"registration failed for {names}: {'; '.join(reasons)}")
+                typer.echo(f"registration failed for {why}")
                 if preview is not None:  # the boundaries and the registered views, to see what went wrong
                     typer.echo(f"wrote {_write_preview(preview, estimator, images, result)}")
                 raise typer.Exit(EXIT_FAILED)
-            typer.echo(f"left out, not registered: {names} ({'; '.join(reasons)})")
+            typer.echo(f"left out, not registered: {why}")
         plan = result.plan
         extra = {
             "method": method,
@@ -522,6 +520,17 @@ def reconstruct_command(
     _print_plan(plan, result.edges, view_names)
     for path in written:
         typer.echo(f"wrote {path}")
+
+
+def _why_unregistered(k: int, images: list[Path], result) -> str:
+    """One view that no pair placed: its name, how many of its pairs were tried and registered, and why the
+    first that failed did."""
+    mine = [e.registration for pair, e in result.estimates.items() if k in pair]
+    failed = [r.reason for r in mine if not r.ok]
+    registered = len(mine) - len(failed)
+    status = "none registered" if not registered else f"{registered} registered, none with the placed views"
+    first = f"; the first that failed: {failed[0]}" if failed else ""
+    return f"{images[k]} ({len(mine)} of its pairs tried, {status}{first})"
 
 
 def _write_preview(path: Path, estimator, images: list[Path], result) -> Path:

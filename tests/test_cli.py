@@ -125,6 +125,7 @@ def test_reconstruct_partial_builds_the_plan_from_the_views_that_register(
     result = invoke(*args, "--partial")
     assert result.exit_code == 0, result.output
     assert "left out, not registered" in result.output and "blank.png" in result.output
+    assert "(2 of its pairs tried, none registered; the first that failed: " in result.output
     room = json.loads(mesh.with_suffix(".json").read_text())
     assert [v["name"] for v in room["views"]] == [Path(pair.a.image_path).name, Path(pair.b.image_path).name]
     assert room["left_out"] == ["blank.png"]

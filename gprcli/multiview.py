@@ -62,8 +62,8 @@ class StopRule:
             (None: never). A view that sees few of the others keeps failing with them.
         skip_settled: a pair whose two views need no more pairs and are already joined to each other
             through confident registrations is not registered: it can neither join nor check a view.
-        max_tries: a view not yet joined to view 0 after this many of its pairs were registered is given
-            up (None: never): its other pairs are skipped and registration no longer waits for it. Its
+        max_tries: a view not yet joined to view 0 after this many of its pairs were tried is given up
+            (None: never): its other pairs are skipped and registration no longer waits for it. Its
             pairs come in the order of their SIFT matches, so the first ones are its likeliest partners.
     """
 
@@ -145,9 +145,9 @@ def reconstruct(
     Pairs of views are registered (:func:`pair_order`): with ``pairs="all"`` every pair; with
     ``"ranked"`` the pairs that share the most SIFT matches first, until every view is joined to view 0
     through registrations of confidence at least :data:`CONFIDENT` and needs no more pairs to check it
-    (``stop``, :class:`StopRule`: in :data:`MIN_REGISTERED` registered pairs, or one of its pairs failed,
-    or its pairs ran out), skipping the pairs that can add nothing and giving up a view that 6 pairs did
-    not join. The poses are chained along the most confident
+    (``stop``, :class:`StopRule`: by default in :data:`MIN_REGISTERED` registered pairs, or one of its
+    pairs failed, or its pairs ran out), skipping the pairs that can add nothing and giving up a view that
+    its first pairs did not join. The poses are chained along the most confident
     registrations (a maximum spanning tree grown from view 0, Prim's algorithm), so a view that does not
     see view 0 well can still join through another. Each view's layout is the median of its boundaries
     over the pairs it is in.
@@ -284,13 +284,3 @@ def pair_order(features: list, estimator: Estimator, matched: dict | None = None
     for i, j in pairs:
         matched[(i, j)] = match_features(features[i], features[j], estimator.sift_config)
     return sorted(pairs, key=lambda p: -len(matched[p]))
-
-
-def enough(estimates: dict[tuple[int, int], PairEstimate], v: int, remaining: list[tuple[int, int]],
-           rule: StopRule = StopRule()) -> bool:
-    """Whether ranked registration may stop after ``estimates`` with ``remaining`` pairs untried
-    (:meth:`Tally.enough`)."""
-    tally = Tally(v, rule)
-    for (i, j), est in estimates.items():
-        tally.add(i, j, est.registration)
-    return tally.enough(remaining)

@@ -5,7 +5,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from gprcli.geometry.pose import Pose
-from gprcli.multiview import StopRule, Tally, enough, pair_order
+from gprcli.multiview import StopRule, Tally, pair_order
 from gprcli.registration import Registration
 
 
@@ -15,6 +15,14 @@ def registered(confidence: float) -> SimpleNamespace:
 
 def refused() -> SimpleNamespace:
     return SimpleNamespace(registration=Registration.failed("undecided", "auto"))
+
+
+def enough(estimates: dict, v: int, remaining: list, rule: StopRule = StopRule()) -> bool:
+    """Whether ranked registration may stop after ``estimates`` with ``remaining`` pairs untried."""
+    tally = Tally(v, rule)
+    for (i, j), est in estimates.items():
+        tally.add(i, j, est.registration)
+    return tally.enough(remaining)
 
 
 # Only the registered pairs per view decide: no view settled by a failure, none given up, no pair skipped.

@@ -464,13 +464,14 @@ def reconstruct_command(
     runtime: str = RUNTIME_OPTION,
 ) -> None:
     """Register every panorama to the first, fuse the layouts and write mesh, SVG, DXF and JSON (and IFC)."""
-    from gprcli.export import check_formats, side_file_path, write_all
+    from gprcli.export import check_formats, load_writers_in_background, side_file_path, write_all
     from gprcli.pipeline import reconstruct_files
 
     try:
         if len(images) < 2:
             raise InputError("reconstruct needs at least two panoramas (use `gpr layout` for one)")
         check_formats(output, ifc)
+        load_writers_in_background()
         sides = {".svg": _side_file(svg, not no_svg), ".dxf": _side_file(dxf, not no_dxf),
                  ".json": _side_file(json_path, not no_json)}
         _check_outputs(output, preview, ifc,

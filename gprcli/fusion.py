@@ -348,7 +348,7 @@ def _remove_smallest(walls: list[_Wall], original: Polygon, allowance: float, re
     if they are collinear within ``allowance``). None if no run qualifies."""
     poly = _outline(walls, reach)
     count = len(poly.exterior.coords) - 1
-    best = None
+    candidates = []
     n = len(walls)
     for k in range(n):
         ring = walls[k:] + walls[:k]  # ring[0] is the wall before the run
@@ -363,12 +363,12 @@ def _remove_smallest(walls: list[_Wall], original: Polygon, allowance: float, re
             if not _simple(trial_poly) or len(trial_poly.exterior.coords) - 1 >= count:
                 continue
             change = small_feature_change(poly, trial_poly, feature, width)
-            if change is None:
-                continue
-            # Measured from the union too, so that removals one after another do not eat a large part.
-            drift = difference_pieces(original.symmetric_difference(trial_poly), width)
-            if not all(g.area < feature**2 or is_sliver(g, width) for g in drift):
-                continue
-            if best is None or change < best[0]:
-                best = (change, trial)
-    return None if best is None else best[1]
+            if change is not None:
+                candidates.append((change, trial, trial_poly))
+    # The least change whose outline is also within a feature of the union (so that removals one after
+    # another do not eat a large part), the first of equals: measured from the least change up.
+    for _, trial, trial_poly in sorted(candidates, key=lambda c: c[0]):
+        drift = difference_pieces(original.symmetric_difference(trial_poly), width)
+        if all(g.area < feature**2 or is_sliver(g, width) for g in drift):
+            return trial
+    return None

@@ -11,16 +11,17 @@ from __future__ import annotations
 
 import importlib
 import os
+import threading
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gprcli.errors import InputError
+from gprcli.export.suffixes import IFC_SUFFIX, MESH_FORMATS
 
 if TYPE_CHECKING:
     from gprcli.fusion import FloorPlan
 
 PathOption = str | os.PathLike | bool | None
-IFC_SUFFIX = ".ifc"
 
 # The writers load on first use: trimesh and ezdxf take most of a second to import, which `gpr register`
 # (it writes only the pose JSON, gprcli.export.pose_json) should not pay.
@@ -37,6 +38,19 @@ _WRITERS = {
     "write_room_json": "room_json",
     "write_svg": "svg",
 }
+
+
+def load_writers_in_background() -> threading.Thread:
+    """Import the plan and mesh writers on a thread, so that the import overlaps the long work before
+    :func:`write_all` (it waits for nothing: an import another thread has begun is finished, not
+    repeated, by Python's module locks)."""
+    def load() -> None:
+        for module in ("mesh", "dxf", "svg", "room_json", "walls"):
+            importlib.import_module(f"gprcli.export.{module}")
+
+    thread = threading.Thread(target=load, daemon=True, name="gprcli-writers")
+    thread.start()
+    return thread
 
 
 def __getattr__(name: str):
@@ -60,8 +74,6 @@ def output_format(path: str | os.PathLike) -> str:
     Raises:
         InputError: the suffix is none of .obj, .glb, .ply (a mesh) and .ifc (an IFC model).
     """
-    from gprcli.export.mesh import MESH_FORMATS
-
     suffix = Path(path).suffix.lower()
     if suffix == IFC_SUFFIX:
         return "ifc"
@@ -147,6 +159,7 @@ def write_all(
 
 __all__ = [
     "check_formats",
+    "load_writers_in_background",
     "mesh_format",
     "output_format",
     "plan_image",

@@ -19,10 +19,9 @@ from shapely.geometry import Polygon
 from gprcli.atomic import atomic_path
 from gprcli.errors import GeometryError, InputError
 from gprcli.export.room_json import plan_outline
+from gprcli.export.suffixes import MESH_FORMATS
 from gprcli.fusion import FloorPlan
 from gprcli.geometry.equirect import to_right_handed
-
-MESH_FORMATS = {".obj": "obj", ".glb": "glb", ".ply": "ply"}
 
 
 def mesh_format(path: str | os.PathLike) -> str:

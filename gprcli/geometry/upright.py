@@ -116,6 +116,34 @@ def translation_for_rotation(theta: np.ndarray, fa: np.ndarray, fb: np.ndarray) 
     return np.arctan2(n_z, -n_x)
 
 
+def _epipolar_terms(theta: np.ndarray, phi: np.ndarray, fa: np.ndarray,
+                    fb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For K hypotheses (``theta``, ``phi`` (K,)) and M matches (``fa``, ``fb`` (M, 3)), in closed form:
+    the epipolar residual ``f_A . (t x g)`` with ``g = R_y(theta) f_B`` and ``t = (sin phi, 0, cos phi)``,
+    and ``t . g`` and ``t . f_A``, each (K, M). Every term is a sum of products of a hypothesis's sines
+    and cosines with a match's coordinates (``alpha = phi - theta``): ``t . g = x_B sin alpha + z_B cos
+    alpha``, and so on, instead of (K, M, 3) arrays."""
+    xa, ya, za = fa[:, 0], fa[:, 1], fa[:, 2]
+    xb, yb, zb = fb[:, 0], fb[:, 1], fb[:, 2]
+    s, c = np.sin(phi)[:, None], np.cos(phi)[:, None]
+    alpha = phi - theta
+    sa, ca = np.sin(alpha)[:, None], np.cos(alpha)[:, None]
+    residual = s * (yb * za) - c * (yb * xa) + ca * (ya * xb) - sa * (ya * zb)
+    return residual, sa * xb + ca * zb, s * xa + c * za
+
+
+def _errors_from_terms(residual: np.ndarray, t_g: np.ndarray, t_a: np.ndarray, fa: np.ndarray,
+                       fb: np.ndarray) -> np.ndarray:
+    """The angular epipolar errors of :func:`epipolar_errors` from :func:`_epipolar_terms`: the two great
+    circles' normals are ``t x g`` and ``t x f_A``, of squared lengths ``|f_B|^2 - (t . g)^2`` and
+    ``|f_A|^2 - (t . f_A)^2``."""
+    n_b = np.sqrt(np.maximum(np.einsum("ij,ij->i", fb, fb) - t_g**2, 0.0))
+    n_a = np.sqrt(np.maximum(np.einsum("ij,ij->i", fa, fa) - t_a**2, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        err = np.abs(residual) / np.minimum(n_b, n_a)
+    return np.where(np.isfinite(err), err, np.pi)
+
+
 def epipolar_errors(theta: np.ndarray, phi: np.ndarray, fa: np.ndarray, fb: np.ndarray) -> np.ndarray:
     """Symmetric angular epipolar error (radians, as the sine) of M matches under K hypotheses.
 
@@ -123,17 +151,11 @@ def epipolar_errors(theta: np.ndarray, phi: np.ndarray, fa: np.ndarray, fb: np.n
         theta, phi: (K,) hypotheses; fa, fb: (M, 3) unit bearings.
     Returns:
         (K, M): the larger of the angular distances of f_A from B's epipolar great circle in A and of f_B
-        from A's in B.
+        from A's in B: ``|f_A^T E f_B|`` over the length of ``E f_B`` or of ``E^T f_A``
+        (:func:`essential_matrix`), computed in closed form.
     """
-    e = essential_matrix(theta, phi)  # (K, 3, 3)
-    efb = np.einsum("kij,mj->kmi", e, fb)
-    eta = np.einsum("kji,mj->kmi", e, fa)
-    num = np.abs(np.einsum("kmi,mi->km", efb, fa))
-    n1 = np.linalg.norm(efb, axis=-1)
-    n2 = np.linalg.norm(eta, axis=-1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        err = np.maximum(num / n1, num / n2)
-    return np.where(np.isfinite(err), err, np.pi)
+    theta, phi = np.asarray(theta, np.float64).reshape(-1), np.asarray(phi, np.float64).reshape(-1)
+    return _errors_from_terms(*_epipolar_terms(theta, phi, fa, fb), fa, fb)
 
 
 def triangulate(
@@ -189,9 +211,16 @@ class UprightFit:
 
 def _score(theta: np.ndarray, phi: np.ndarray, fa: np.ndarray, fb: np.ndarray,
            threshold: float) -> tuple[np.ndarray, np.ndarray]:
-    """MSAC cost (K,) and inlier masks (K, M); matches behind a camera count as outliers."""
-    err = epipolar_errors(theta, phi, fa, fb)
-    front = cheirality_ok(theta[:, None], phi[:, None], fa[None], fb[None])
+    """MSAC cost (K,) and inlier masks (K, M); matches behind a camera count as outliers (the
+    cheirality of :func:`cheirality_ok`, from the same closed-form terms)."""
+    residual, t_g, t_a = _epipolar_terms(theta, phi, fa, fb)
+    err = _errors_from_terms(residual, t_g, t_a, fa, fb)
+    c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
+    b = c * (fa[:, 0] * fb[:, 0] + fa[:, 2] * fb[:, 2]) + s * (fa[:, 0] * fb[:, 2] - fa[:, 2] * fb[:, 0]) \
+        + fa[:, 1] * fb[:, 1]  # f_A . g
+    det = 1.0 - b * b
+    safe = np.where(det > 1e-12, det, 1.0)
+    front = (((t_a - b * t_g) / safe > 0) & ((b * t_a - t_g) / safe > 0)) | (det < 1e-6)
     inl = (err < threshold) & front
     cost = np.where(inl, err**2, threshold**2).sum(1)
     return cost, inl

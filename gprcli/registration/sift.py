@@ -252,16 +252,14 @@ MATCH_BLOCK = 1024
 NEAR_TIE = 1e-5
 
 
-def _two_nearest(sq: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Along ``axis`` of a block of squared distances: the nearest's index, its and the second's distance
-    (inf where there is no second). ``sq`` is left as it was."""
-    index = sq.argmin(axis)
-    at = (index, np.arange(sq.shape[1])) if axis == 0 else (np.arange(sq.shape[0]), index)
+def _two_nearest(sq: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Along each row of a block of squared distances: the nearest's index, its and the second's distance
+    (inf where there is no second). The nearest's entries are overwritten."""
+    index = sq.argmin(1)
+    at = (np.arange(sq.shape[0]), index)
     nearest = sq[at]
     sq[at] = np.inf
-    second = sq.min(axis)
-    sq[at] = nearest
-    return index, nearest, second
+    return index, nearest, sq.min(1)
 
 
 def _exact_two_nearest(query: np.ndarray, pool: np.ndarray) -> tuple[int, float, float]:
@@ -270,16 +268,40 @@ def _exact_two_nearest(query: np.ndarray, pool: np.ndarray) -> tuple[int, float,
     return int(order[0]), float(d[order[0]]) ** 2, float(d[order[1]]) ** 2 if len(order) > 1 else np.inf
 
 
+def _squared_distances(rows: np.ndarray, pool: np.ndarray, pool_norms: np.ndarray) -> np.ndarray:
+    """(len(rows), len(pool)) squared distances ``(|r|^2 + |p|^2) - 2 r.p``, in two arrays. Rounding
+    leaves twins slightly below 0; they are ties, computed directly."""
+    product = rows @ pool.T
+    product *= -2.0
+    sq = np.add.outer(np.einsum("ij,ij->i", rows, rows), pool_norms)
+    sq += product
+    return sq
+
+
+def _nearest_of_each(query: np.ndarray, pool: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each row of ``query``: its nearest row of ``pool``, that one's and the second's squared
+    distance, from blocks of :data:`MATCH_BLOCK` rows against the whole pool, with the distances
+    computed directly where the two nearest are within :data:`NEAR_TIE`."""
+    norms = np.einsum("ij,ij->i", pool, pool)
+    first, d1, d2 = np.empty(len(query), int), np.empty(len(query), np.float32), np.empty(len(query), np.float32)
+    for start in range(0, len(query), MATCH_BLOCK):
+        rows = slice(start, start + MATCH_BLOCK)
+        first[rows], d1[rows], d2[rows] = _two_nearest(_squared_distances(query[rows], pool, norms))
+    for r in np.flatnonzero((d2 - d1 < NEAR_TIE) | (d1 < NEAR_TIE)):
+        first[r], d1[r], d2[r] = _exact_two_nearest(query[r], pool)
+    return first, d1, d2
+
+
 def match_descriptors(
     desc_a: np.ndarray, desc_b: np.ndarray, ratio: float = 0.8, mutual: bool = True
 ) -> tuple[np.ndarray, np.ndarray]:
     """Nearest-neighbour matches A -> B passing Lowe's ratio test (and, if ``mutual``, B -> A agrees).
 
     Brute force, as OpenCV's ``BFMatcher`` (L2), but the squared distances ``|a|^2 + |b|^2 - 2 a.b`` of a
-    block of A's descriptors to all of B's come from one matrix product, which gives both directions:
-    each row's two nearest for the ratio test and, across the blocks, each of B's two nearest in A for
-    the mutual check. Where a ratio test or a nearest neighbour rests on a difference within
-    :data:`NEAR_TIE`, those distances are computed directly.
+    block of A's descriptors to all of B's come from one matrix product, and each row's two nearest
+    from it give the ratio test. The mutual check needs B's nearest in A only for the descriptors of B
+    that some match of A chose: those alone are compared with all of A. Where a ratio test or a nearest
+    neighbour rests on a difference within :data:`NEAR_TIE`, those distances are computed directly.
 
     Returns:
         Index arrays (M,) into A's and B's descriptors.
@@ -288,28 +310,15 @@ def match_descriptors(
         return np.zeros(0, int), np.zeros(0, int)
     a = np.asarray(desc_a, np.float32)
     b = np.asarray(desc_b, np.float32)
-    norms_b = np.einsum("ij,ij->i", b, b)
-    first, d1, d2 = np.empty(len(a), int), np.empty(len(a), np.float32), np.empty(len(a), np.float32)
-    back = np.zeros(len(b), int)  # each of B's nearest in A, its squared distance and the second's
-    back1, back2 = np.full(len(b), np.inf, np.float32), np.full(len(b), np.inf, np.float32)
-    for start in range(0, len(a), MATCH_BLOCK):
-        block = a[start : start + MATCH_BLOCK]
-        rows = slice(start, start + len(block))
-        sq = np.einsum("ij,ij->i", block, block)[:, None] + norms_b[None, :] - 2.0 * (block @ b.T)
-        np.maximum(sq, 0.0, out=sq)
-        first[rows], d1[rows], d2[rows] = _two_nearest(sq, 1)
-        index, near, second = _two_nearest(sq, 0)
-        closer = near < back1
-        back2 = np.where(closer, np.minimum(back1, second), np.minimum(back2, near))
-        back[closer], back1[closer] = index[closer] + start, near[closer]
-    for r in np.flatnonzero((d2 - d1 < NEAR_TIE) | (np.abs(d1 - ratio**2 * d2) < NEAR_TIE)):
+    first, d1, d2 = _nearest_of_each(a, b)
+    for r in np.flatnonzero(np.abs(d1 - ratio**2 * d2) < NEAR_TIE):
         first[r], d1[r], d2[r] = _exact_two_nearest(a[r], b)
     keep = np.sqrt(d1) < ratio * np.sqrt(d2)
     ia, ib = np.flatnonzero(keep), first[keep]
     if mutual and len(ia):
-        for c in np.unique(ib[(back2 - back1)[ib] < NEAR_TIE]):
-            back[c] = _exact_two_nearest(b[c], a)[0]
-        keep = back[ib] == ia
+        chosen, where = np.unique(ib, return_inverse=True)
+        back = _nearest_of_each(b[chosen], a)[0]
+        keep = back[where] == ia
         ia, ib = ia[keep], ib[keep]
     return ia, ib
 

@@ -387,6 +387,22 @@ def test_render_plan_png(tmp_path):
 # --------------------------------------------------------------------------------------------------
 # write_all and atomic writes
 # --------------------------------------------------------------------------------------------------
+def test_checking_formats_imports_no_writer_and_the_writers_load_on_a_thread():
+    """check_formats runs before any long work, so it must not pay for trimesh or ezdxf;
+    load_writers_in_background imports them."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, gprcli.export as e\n"
+        "e.check_formats('room.obj'); e.check_formats('room.glb')\n"
+        "assert 'trimesh' not in sys.modules and 'ezdxf' not in sys.modules\n"
+        "e.load_writers_in_background().join()\n"
+        "assert 'trimesh' in sys.modules and 'ezdxf' in sys.modules and 'gprcli.export.svg' in sys.modules\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
 def test_write_all_beside_mesh(tmp_path):
     written = write_all(l_plan(), tmp_path / "out" / "room.glb")
     assert [p.name for p in written] == ["room.glb", "room.svg", "room.dxf", "room.json"]

@@ -9,6 +9,7 @@ import pytest
 
 from gprcli.errors import GeometryError
 from gprcli.geometry.pose import Pose
+from gprcli.geometry.upright import _score as msac_score
 from gprcli.geometry.upright import (
     cheirality_ok,
     direction_from_angle,
@@ -66,6 +67,27 @@ def test_essential_matrix_annihilates_true_matches():
     assert np.abs(np.einsum("mi,ij,mj->m", fa, e, fb)).max() < 1e-12
     assert epipolar_errors(np.array([theta]), np.array([math.atan2(*t_xz)]), fa, fb).max() < 1e-12
     assert essential_matrix(np.zeros((4, 5)), np.zeros((4, 5))).shape == (4, 5, 3, 3)
+
+
+def test_closed_form_errors_and_cheirality_match_the_essential_matrix():
+    """epipolar_errors and RANSAC's scoring (closed form) against the matrix definitions: |f_A^T E f_B|
+    over the shorter of E f_B and E^T f_A, and cheirality_ok, for random poses and bearings."""
+    rng = np.random.default_rng(3)
+    fa, fb = rng.normal(size=(300, 3)), rng.normal(size=(300, 3))
+    fa /= np.linalg.norm(fa, axis=1, keepdims=True)
+    fb /= np.linalg.norm(fb, axis=1, keepdims=True)
+    theta, phi = rng.uniform(-np.pi, np.pi, 64), rng.uniform(-np.pi, np.pi, 64)
+    e = essential_matrix(theta, phi)
+    efb, eta = np.einsum("kij,mj->kmi", e, fb), np.einsum("kji,mj->kmi", e, fa)
+    num = np.abs(np.einsum("kmi,mi->km", efb, fa))
+    expected = num / np.minimum(np.linalg.norm(efb, axis=-1), np.linalg.norm(eta, axis=-1))
+    np.testing.assert_allclose(epipolar_errors(theta, phi, fa, fb), expected, rtol=1e-9, atol=1e-12)
+    threshold = 0.05
+    cost, inliers = msac_score(theta, phi, fa, fb, threshold)
+    front = cheirality_ok(theta[:, None], phi[:, None], fa[None], fb[None])
+    np.testing.assert_array_equal(inliers, (expected < threshold) & front)
+    np.testing.assert_allclose(cost, np.where(inliers, expected**2, threshold**2).sum(1), rtol=1e-9)
+    assert 0 < inliers.sum() < inliers.size
 
 
 @pytest.mark.parametrize("theta_deg", [0.0, 33.0, -120.0, 179.0])

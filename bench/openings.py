@@ -8,7 +8,9 @@ against ``layout_visible`` per view, with each view's boundary taken:
 - ``closed``: from the closed boundary head (what a network without an open head gives);
 - ``open``: from the open boundary head, every column;
 - ``wX``: the closed boundary but over the gaps wider than X camera heights, where the open one
-  (:func:`gprcli.layout.openings.through_openings` at ``OpeningConfig(min_width=X)``; ``w0`` opens every gap).
+  (:func:`gprcli.layout.openings.through_openings` at ``OpeningConfig(min_width=X)``; ``w0`` opens every gap);
+- ``wXd`` (with ``--doors``): the same, but a gap that a door found by the W/D/O detector covers
+  (:mod:`gprcli.wdo`, the shipped detector over the network's backbone) stays closed.
 
 It prints the mean IoU per kind of view (``bench/walls.py``'s :func:`view_kind`) and per view, with each
 view's gaps (:func:`gprcli.layout.openings.gaps`: first column of 256, columns, width in camera heights) and
@@ -38,6 +40,7 @@ def main() -> None:
     parser.add_argument("--widths", default="0,0.65,0.8,1.0", help="door widths to try, camera heights")
     parser.add_argument("--limit", type=int, default=None, help="at most this many views")
     parser.add_argument("--json", default=None, help="write the per-view IoUs here")
+    parser.add_argument("--doors", action="store_true", help="also each width with the detected doors kept closed")
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -59,10 +62,15 @@ def main() -> None:
     estimator = Estimator("gprnet", args.weights, LayoutConfig())
     widths = [float(w) for w in args.widths.split(",")]
     variants = ["closed", "open"] + [f"w{w:g}" for w in widths]
+    gated = [f"w{w:g}d" for w in widths] if args.doors else []
     rows = []
     for k, pano in enumerate(views):
         (image,), (full,) = read_inputs([pano.image_path], estimator)
-        prediction = estimator.predict(image, image)
+        if args.doors:
+            prediction, segments = estimator.predict_and_detect(image, image)
+            doors = tuple([s for s in found if s.kind == "door"] for found in segments)
+        else:
+            prediction, doors = estimator.predict(image, image), None
         if prediction.open_floor_v is None:
             sys.exit(f"{args.weights}: the network has no open boundary head")
         frame = estimator.wall_frame(full)
@@ -72,14 +80,15 @@ def main() -> None:
                         for run, width in gaps(prediction.u, prediction.floor_v[0], prediction.open_floor_v[0])],
                "farthest": float(np.max(boundary_v_to_depth(prediction.open_floor_v[0], 1.0)
                                         / boundary_v_to_depth(prediction.floor_v[0], 1.0)))}
-        for name, width in zip(variants, [None, None] + widths, strict=True):
+        for name, width in zip(variants + gated, [None, None] + widths + widths, strict=True):
             if name == "closed":
                 chosen = prediction
             elif name == "open":
                 chosen = dataclasses.replace(prediction, floor_v=prediction.open_floor_v,
                                              ceiling_v=prediction.open_ceiling_v)
             else:
-                chosen = through_openings(prediction, OpeningConfig(min_width=width))
+                chosen = through_openings(prediction, OpeningConfig(min_width=width),
+                                          doors if name.endswith("d") else None)
             # The choice made here, not again in the estimator's own pass.
             chosen = dataclasses.replace(chosen, open_floor_v=None, open_ceiling_v=None)
             refined = estimator.refined(chosen, full, full)
@@ -92,6 +101,7 @@ def main() -> None:
     if not rows:
         sys.exit(f"{args.data}: no panorama with an image and a layout_visible")
     print(f"python bench/openings.py {' '.join(sys.argv[1:])}   ({len(rows)} views; 2D IoU)")
+    variants += gated
     header = " ".join(f"{v:>7s}" for v in variants)
     print(f"{'kind of view':12s} {'views':>5s} {header}")
     for kind in sorted({r["kind"] for r in rows}) + ["all"]:

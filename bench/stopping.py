@@ -60,10 +60,10 @@ def main() -> None:
         images, full = read_inputs([p.image_path for p in views], estimator)
         kept = {}
 
-        def once(a, b, full_a=None, full_b=None, frames=None, features=None, kept=kept):
+        def once(a, b, full_a=None, full_b=None, frames=None, features=None, matches=None, *, kept=kept):
             k = (id(a), id(b))
             if k not in kept:
-                kept[k] = register(a, b, full_a, full_b, frames, features)
+                kept[k] = register(a, b, full_a, full_b, frames, features, matches)
             return kept[k]
 
         estimator.estimate = once

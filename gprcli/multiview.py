@@ -174,99 +174,118 @@ def reconstruct(
     features = [None] * v
     if v > 2 and (estimator.method != "gprnet" or all(f is not None for f in frames)):
         features = [estimator.view_features(f) for f in full]
-    done = threading.Event()
-    threading.Thread(target=_prepare_views, args=(estimator, images, full, done), daemon=True,
-                     name="gprcli-views").start()
-    estimates: dict[tuple[int, int], PairEstimate] = {}
-    try:  # the helper stops once the pairs are registered, or one of them raised
-        matched: dict[tuple[int, int], object] = {}  # each pair's SIFT matches, made once
-        order = pair_order(features, estimator, matched) if pairs == RANKED_PAIRS else [
-            (i, j) for i in range(v) for j in range(i + 1, v)]
-        tally = Tally(v, stop)
-        for n, (i, j) in enumerate(order):
-            if pairs == RANKED_PAIRS and not tally.needed(i, j):
+    with _ViewHelper(estimator, images, full) as helper:
+        estimates: dict[tuple[int, int], PairEstimate] = {}
+        try:  # the helper stops once the pairs are registered, or one of them raised
+            matched: dict[tuple[int, int], object] = {}  # each pair's SIFT matches, made once
+            order = pair_order(features, estimator, matched) if pairs == RANKED_PAIRS else [
+                (i, j) for i in range(v) for j in range(i + 1, v)]
+            tally = Tally(v, stop)
+            for n, (i, j) in enumerate(order):
+                if pairs == RANKED_PAIRS and not tally.needed(i, j):
+                    if progress is not None:
+                        progress(1)
+                    continue
+                pair_features = None if features[i] is None else (features[i], features[j])
+                estimate = estimator.estimate(images[i], images[j], full[i], full[j], (frames[i], frames[j]),
+                                              pair_features, matched.get((i, j)))
+                if same_image(images[i], images[j]):  # a duplicate says nothing about where it was taken
+                    failed = Registration.failed("the same image twice", estimator.method)
+                    estimate = dataclasses.replace(estimate, registration=failed)
+                estimates[(i, j)] = estimate
+                tally.add(i, j, estimate.registration)
                 if progress is not None:
                     progress(1)
-                continue
-            pair_features = None if features[i] is None else (features[i], features[j])
-            estimate = estimator.estimate(images[i], images[j], full[i], full[j], (frames[i], frames[j]),
-                                          pair_features, matched.get((i, j)))
-            if same_image(images[i], images[j]):  # a duplicate says nothing about where it was taken
-                failed = Registration.failed("the same image twice", estimator.method)
-                estimate = dataclasses.replace(estimate, registration=failed)
-            estimates[(i, j)] = estimate
-            tally.add(i, j, estimate.registration)
-            if progress is not None:
-                progress(1)
-            if pairs == RANKED_PAIRS and tally.enough(order[n + 1 :]):
-                if progress is not None:
-                    progress(len(order) - n - 1)  # the pairs not needed
-                break
-    finally:
-        done.set()
+                if pairs == RANKED_PAIRS and tally.enough(order[n + 1 :]):
+                    if progress is not None:
+                        progress(len(order) - n - 1)  # the pairs not needed
+                    break
+        finally:
+            helper.stop()
 
-    # Per-view layouts: median boundaries over the pairs registered.
-    layouts = []
-    for k in range(v):
-        ceil, floor = [], []
-        for (i, j), est in estimates.items():
-            if k in (i, j):
-                side = 0 if k == i else 1
-                ceil.append(est.prediction.ceiling_v[side])
-                floor.append(est.prediction.floor_v[side])
-        u = next(iter(estimates.values())).prediction.u
-        layouts.append(
-            layout_from_boundaries(
-                np.median(ceil, axis=0), np.median(floor, axis=0), u, estimator.layout_config,
-                None if frames[k] is None else frames[k].plan_direction,
+        # Per-view layouts: median boundaries over the pairs registered.
+        layouts = []
+        for k in range(v):
+            ceil, floor = [], []
+            for (i, j), est in estimates.items():
+                if k in (i, j):
+                    side = 0 if k == i else 1
+                    ceil.append(est.prediction.ceiling_v[side])
+                    floor.append(est.prediction.floor_v[side])
+            u = next(iter(estimates.values())).prediction.u
+            layouts.append(
+                layout_from_boundaries(
+                    np.median(ceil, axis=0), np.median(floor, axis=0), u, estimator.layout_config,
+                    None if frames[k] is None else frames[k].plan_direction,
+                )
             )
-        )
 
-    # Maximum-confidence spanning tree from view 0.
-    poses: list[Pose | None] = [Pose.identity()] + [None] * (v - 1)
-    edges = []
-    while True:
-        best = None
-        for (i, j), est in estimates.items():
-            reg = est.registration
-            if not reg.ok or (poses[i] is None) == (poses[j] is None):
-                continue
-            if best is None or reg.confidence > best[2].confidence:
-                best = (i, j, reg)
-        if best is None:
-            break
-        i, j, reg = best
-        if poses[i] is not None:  # j joins: view0_from_j = view0_from_i o i_from_j
-            poses[j] = poses[i].compose(reg.a_from_b)
-            edges.append((i, j, reg))
-        else:  # i joins: view0_from_i = view0_from_j o j_from_i
-            poses[i] = poses[j].compose(reg.a_from_b.inverse())
-            edges.append((j, i, reg))
-    kept = [k for k in range(v) if poses[k] is not None]
-    plan = None
-    if len(kept) == v or (partial and len(kept) >= 2):
-        plan = fuse([layouts[k] for k in kept], [poses[k] for k in kept],
-                    [names[k] if names is not None else f"view {k}" for k in kept], camera_height_m)
-    return Reconstruction(plan, layouts, poses, edges, estimates)
+        # Maximum-confidence spanning tree from view 0.
+        poses: list[Pose | None] = [Pose.identity()] + [None] * (v - 1)
+        edges = []
+        while True:
+            best = None
+            for (i, j), est in estimates.items():
+                reg = est.registration
+                if not reg.ok or (poses[i] is None) == (poses[j] is None):
+                    continue
+                if best is None or reg.confidence > best[2].confidence:
+                    best = (i, j, reg)
+            if best is None:
+                break
+            i, j, reg = best
+            if poses[i] is not None:  # j joins: view0_from_j = view0_from_i o i_from_j
+                poses[j] = poses[i].compose(reg.a_from_b)
+                edges.append((i, j, reg))
+            else:  # i joins: view0_from_i = view0_from_j o j_from_i
+                poses[i] = poses[j].compose(reg.a_from_b.inverse())
+                edges.append((j, i, reg))
+        kept = [k for k in range(v) if poses[k] is not None]
+        plan = None
+        if len(kept) == v or (partial and len(kept) >= 2):
+            plan = fuse([layouts[k] for k in kept], [poses[k] for k in kept],
+                        [names[k] if names is not None else f"view {k}" for k in kept], camera_height_m)
+        return Reconstruction(plan, layouts, poses, edges, estimates)
 
 
-def _prepare_views(estimator: Estimator, images: list[np.ndarray], full: list[np.ndarray],
-                   done: threading.Event) -> None:
-    """What a view's pairs may need of it, on a thread while the pairs register, until ``done``: each
-    view's backbone map, then its appearance description (for the pairs whose evidence is weak). The
-    pairs find them kept (the same values as computing them in turn); a failure is left for the pair that
-    needs the value to raise."""
-    try:
-        for image in images:
-            if done.is_set():
-                return
-            estimator.view_maps(image)
-        for image in full:
-            if done.is_set():
-                return
-            estimator.appearance.description(image)
-    except Exception:  # noqa: BLE001 - raised again, where it matters, by the pair that needs the value
-        return
+class _ViewHelper:
+    """A thread that prepares what a view's pairs may need of it while the pairs register, until
+    :meth:`stop`: each view's backbone map, then its appearance description (for the pairs whose evidence
+    is weak). The pairs find them kept (the same values as computing them in turn); a failure is left for
+    the pair that needs the value to raise. Leaving the ``with`` block stops it and waits for it: an
+    interpreter that exits while ONNX Runtime runs on another thread aborts (before, a pair that raised
+    ended `gpr reconstruct` with SIGABRT instead of its error). It stops when the pairs are registered, so
+    the wait, after the fusion, is short."""
+
+    def __init__(self, estimator: Estimator, images: list[np.ndarray], full: list[np.ndarray]):
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._run, args=(estimator, images, full), daemon=True,
+                                        name="gprcli-views")
+
+    def __enter__(self) -> _ViewHelper:
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop at the next view (without waiting)."""
+        self._done.set()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+        self._thread.join()
+
+    def _run(self, estimator: Estimator, images: list[np.ndarray], full: list[np.ndarray]) -> None:
+        try:
+            for image in images:
+                if self._done.is_set():
+                    return
+                estimator.view_maps(image)
+            for image in full:
+                if self._done.is_set():
+                    return
+                estimator.appearance.description(image)
+        except Exception:  # noqa: BLE001 - raised again, where it matters, by the pair that needs the value
+            return
 
 
 def pair_order(features: list, estimator: Estimator, matched: dict | None = None) -> list[tuple[int, int]]:

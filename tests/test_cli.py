@@ -267,6 +267,24 @@ def test_the_cli_imports_without_torch():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
+def test_a_bad_image_exits_2_while_the_network_loads_on_its_thread(tmp_path):
+    """The error comes while the network's sessions are still being created on the loading thread; the
+    process must still exit with the input error's code (it aborted, SIGABRT or SIGSEGV, most times)."""
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    good = root / "examples" / "pair1" / "a.jpg"
+    broken = tmp_path / "broken.jpg"
+    broken.write_bytes(good.read_bytes()[:1000])
+    for command in (["register", good, broken, "-o", tmp_path / "pose.json"],
+                    ["reconstruct", good, broken, good, "-o", tmp_path / "room.obj"]) * 2:
+        proc = subprocess.run([sys.executable, "-m", "gprcli.cli", *map(str, command)], cwd=root,
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 2, proc.stderr[-1500:]
+        assert "the image is truncated" in proc.stdout + proc.stderr
+
+
 def test_missing_weights_is_one_clear_error(pair, tmp_path):
     result = invoke("register", pair.a.image_path, pair.b.image_path, "--weights", tmp_path / "none.safetensors")
     assert result.exit_code == 2 and "no such weights file" in result.output

@@ -94,3 +94,27 @@ def test_a_view_that_does_not_join_is_given_up_after_max_tries():
     joined = Tally(2, StopRule(max_tries=1))
     joined.add(0, 1, registered(0.95).registration)
     assert not joined.given_up(1)  # a joined view is never given up
+
+
+def test_a_pair_that_raises_ends_the_reconstruction_with_its_error_not_an_abort():
+    """The views' helper thread may be inside ONNX Runtime when a pair raises; the error must reach the
+    caller and the process exit with it (an interpreter that exits during such a run aborts: SIGABRT)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    code = (
+        "from gprcli.errors import GeometryError\n"
+        "from gprcli.estimate import Estimator\n"
+        "from gprcli.pipeline import reconstruct_files\n"
+        "estimator = Estimator('auto')\n"
+        "def fail(*args, **kwargs):\n"
+        "    raise GeometryError('this pair cannot be registered')\n"
+        "estimator.estimate = fail\n"
+        "paths = [f'examples/pair{i}/{side}.jpg' for i in (1, 2, 3) for side in 'ab']\n"
+        "reconstruct_files(paths, estimator)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    assert "GeometryError: this pair cannot be registered" in proc.stderr

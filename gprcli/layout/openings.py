@@ -9,7 +9,9 @@ open doors do not look enough like real ones.
 :func:`through_openings` keeps the closed boundary but for the runs of columns where the open boundary
 lies farther and the gap it runs through, measured on the closed boundary across the run, is wider than a
 door (``OpeningConfig.min_width``): a door's width is the same from any viewpoint, and the openings
-that join spaces into one room are mostly wider.
+that join spaces into one room are mostly wider. Where the view's doors are known (the W/D/O detector's,
+:mod:`gprcli.wdo`), a gap that a door covers stays closed whatever its width: ZInD stops a view's layout at
+a door, and a door is a door from any viewpoint.
 """
 
 from __future__ import annotations
@@ -37,11 +39,14 @@ class OpeningConfig:
             0.718 (``python bench/openings.py --data homes_val2 --weights W``): 0.65 keeps the doors closed
             at no cost there.
         min_columns: runs of fewer columns (of 256) are noise (not tuned).
+        door_cover: a gap at least this share of whose columns a detected door covers stays closed (half:
+            not tuned).
     """
 
     farther: float = 1.25
     min_width: float = 0.65
     min_columns: int = 3
+    door_cover: float = 0.5
 
 
 def _runs(mask: np.ndarray) -> list[np.ndarray]:
@@ -84,14 +89,28 @@ def gaps(u: np.ndarray, closed_floor_v: np.ndarray, open_floor_v: np.ndarray,
     return out
 
 
-def through_openings(prediction: Prediction, config: OpeningConfig = OpeningConfig()) -> Prediction:
-    """``prediction`` with each view's boundary the open one over the gaps wider than a door, the closed
-    one elsewhere; a prediction without an open boundary is returned as it is."""
+def door_columns(u: np.ndarray, doors) -> np.ndarray:
+    """(N,) which columns ``u`` lie within one of ``doors``, segments with ``start`` and ``width`` in u
+    (:class:`gprcli.wdo.detect.Segment`), cyclic."""
+    covered = np.zeros(u.shape, bool)
+    for door in doors:
+        covered |= equirect.wrap_u(u - door.start) < door.width
+    return covered
+
+
+def through_openings(prediction: Prediction, config: OpeningConfig = OpeningConfig(),
+                     doors: tuple | None = None) -> Prediction:
+    """``prediction`` with each view's boundary the open one over the gaps wider than a door and not
+    covered by one of ``doors`` (per view, the detected doors: :func:`door_columns`; None: not known), the
+    closed one elsewhere; a prediction without an open boundary is returned as it is."""
     if prediction.open_floor_v is None:
         return prediction
     floor, ceiling = prediction.floor_v.copy(), prediction.ceiling_v.copy()
     for k in range(floor.shape[0]):
+        covered = None if doors is None else door_columns(prediction.u, doors[k])
         for run, width in gaps(prediction.u, prediction.floor_v[k], prediction.open_floor_v[k], config):
+            if covered is not None and covered[run].mean() >= config.door_cover:
+                continue
             if width > config.min_width:
                 floor[k, run] = prediction.open_floor_v[k, run]
                 ceiling[k, run] = prediction.open_ceiling_v[k, run]

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from gprcli.geometry import equirect
-from gprcli.layout.openings import OpeningConfig, gaps, through_openings
+from gprcli.layout.openings import OpeningConfig, door_columns, gaps, through_openings
 from gprcli.types import Prediction
+from gprcli.wdo.detect import Segment
 
 N = 256
 HEIGHT = 2.6  # floor to ceiling, camera heights
@@ -81,6 +82,22 @@ def test_the_opening_is_seen_through_and_the_door_stays_closed(room):
     np.testing.assert_array_equal(wide.floor_v, pred.floor_v)
     none = through_openings(pred, OpeningConfig(min_width=0.0))
     np.testing.assert_array_equal(none.floor_v, pred.open_floor_v)
+
+
+def test_a_gap_a_detected_door_covers_stays_closed_whatever_its_width(room):
+    u, closed, opened, opening, door = room
+    pred = _prediction(closed, opened, u)
+    columns = np.flatnonzero(opening)
+    # A door segment over the opening's columns (a detector's Segment: start and width in u), in view A only.
+    segment = Segment("door", float(u[columns].min()), float(u[columns].max() - u[columns].min()), 0.9)
+    np.testing.assert_array_equal(door_columns(u, [segment])[opening].mean(), (opening.sum() - 1) / opening.sum())
+    out = through_openings(pred, OpeningConfig(min_width=0.0), doors=([segment], []))
+    np.testing.assert_array_equal(out.floor_v[0, opening], pred.floor_v[0, opening])
+    np.testing.assert_array_equal(out.floor_v[1, opening], pred.open_floor_v[1, opening])
+    np.testing.assert_array_equal(out.floor_v[0, door], pred.open_floor_v[0, door])  # no door detected there
+    # A door across the seam covers columns at both ends of u.
+    seam = door_columns(u, [Segment("door", 0.99, 0.02, 0.9)])
+    assert seam[0] and seam[-1] and seam.sum() == np.sum((u >= 0.99) | (u < 0.01))
 
 
 def test_a_prediction_without_an_open_boundary_is_unchanged(room):

@@ -225,7 +225,7 @@ class Estimator:
             except Exception:  # noqa: BLE001 - raised again where the network is used
                 pass
 
-        # Not a daemon: an interpreter that exits while ONNX Runtime creates its sessions on another thread
+        # Not a daemon: an interpreter that exits while ONNX Runtime loads a network on another thread
         # aborts (a truncated image's one-line error then ended `gpr register` with SIGABRT or SIGSEGV
         # instead of exit 2); Python waits for the load to finish before it exits.
         self._loader = threading.Thread(target=load, name="gprcli-model-load", daemon=False)

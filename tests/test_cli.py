@@ -268,7 +268,7 @@ def test_the_cli_imports_without_torch():
 
 
 def test_a_bad_image_exits_2_while_the_network_loads_on_its_thread(tmp_path):
-    """The error comes while the network's sessions are still being created on the loading thread; the
+    """The error comes while ONNX Runtime is still loading the network on the loading thread; the
     process must still exit with the input error's code (it aborted, SIGABRT or SIGSEGV, most times)."""
     import subprocess
     import sys

@@ -18,30 +18,23 @@ from __future__ import annotations
 import argparse
 import collections
 import sys
-from pathlib import Path
 
 import torch
+from pairs import add_pair_arguments, load_pairs  # bench/pairs.py
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--data", required=True)
-    parser.add_argument("--per-kind", type=int, default=None,
-                        help="the first N pairs of each kind (same and across partial rooms)")
+    add_pair_arguments(parser)
     parser.add_argument("--all", action="store_true", help="list the refused pairs too")
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    from gprcli.data.zind import find_pairs, first_of_each_kind, load_root
     from gprcli.estimate import Estimator
     from gprcli.metrics import rotation_error_deg, translation_error_deg
     from gprcli.pipeline import DecodedViews
 
-    pairs = find_pairs(load_root(Path(args.data)))
-    if args.per_kind is not None:
-        pairs = first_of_each_kind(pairs, args.per_kind)
-    if not pairs:
-        sys.exit(f"{args.data}: no pairs")
+    pairs = load_pairs(args)
     estimator = Estimator("auto")
     views = DecodedViews(estimator)
     print(f"python bench/answers.py {' '.join(sys.argv[1:])}   ({len(pairs)} pairs)")

@@ -21,29 +21,23 @@ from __future__ import annotations
 import argparse
 import collections
 import sys
-from pathlib import Path
+
+from pairs import add_pair_arguments, load_pairs  # bench/pairs.py
 
 STEPS = ("no rotation", "no candidate", "outscored", "refused", "answered wrong", "answered")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--data", required=True)
-    parser.add_argument("--per-kind", type=int, default=None,
-                        help="the first N pairs of each kind (same and across partial rooms)")
+    add_pair_arguments(parser)
     parser.add_argument("--list", action="store_true", help="print every pair's step")
     args = parser.parse_args()
-    from gprcli.data.zind import find_pairs, first_of_each_kind, load_root
     from gprcli.estimate import Estimator
     from gprcli.geometry.pose import Pose
     from gprcli.metrics import rotation_error_deg, translation_error_deg
     from gprcli.pipeline import DecodedViews
 
-    pairs = find_pairs(load_root(Path(args.data)))
-    if args.per_kind is not None:
-        pairs = first_of_each_kind(pairs, args.per_kind)
-    if not pairs:
-        sys.exit(f"{args.data}: no pairs")
+    pairs = load_pairs(args)
     estimator = Estimator("auto")
     views = DecodedViews(estimator)
     print(f"python bench/candidates.py {' '.join(sys.argv[1:])}   ({len(pairs)} pairs)")

@@ -18,23 +18,20 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
-from pathlib import Path
 
 import torch
+from pairs import add_pair_arguments, load_pairs  # bench/pairs.py
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--data", required=True)
+    add_pair_arguments(parser)
     parser.add_argument("--weights-list", type=float, nargs="+", default=[0.0, 4.0, 8.0])
-    parser.add_argument("--per-kind", type=int, default=None,
-                        help="the first N pairs of each kind (same and across partial rooms)")
     parser.add_argument("--landmarks", choices=("doors", "corners", "both"), default="doors")
     parser.add_argument("--csv-prefix", default=None, help="write each weight's per-pair CSV as PREFIX<w>.csv")
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    from gprcli.data.zind import find_pairs, first_of_each_kind, load_root
     from gprcli.estimate import Estimator
     from gprcli.evaluate import evaluate, write_csv
     from gprcli.layout import LayoutConfig
@@ -42,11 +39,7 @@ def main() -> None:
     from gprcli.registration.structure import StructureConfig
     from gprcli.registration.verifier import VerifierConfig
 
-    pairs = find_pairs(load_root(Path(args.data)))
-    if args.per_kind is not None:
-        pairs = first_of_each_kind(pairs, args.per_kind)
-    if not pairs:
-        sys.exit(f"{args.data}: no pairs")
+    pairs = load_pairs(args)
     print(f"python bench/structure.py {' '.join(sys.argv[1:])}   ({len(pairs)} pairs)")
     print(f"{'weight':>6s} {'kind':22s} {'pairs':>5s} {'answered':>8s} {'right':>5s} {'R-mAA@10':>8s} "
           f"{'T-mAA@10':>8s}")

@@ -209,10 +209,13 @@ class UprightFit:
         return int(self.inliers.sum())
 
 
-def _score(theta: np.ndarray, phi: np.ndarray, fa: np.ndarray, fb: np.ndarray,
-           threshold: float) -> tuple[np.ndarray, np.ndarray]:
-    """MSAC cost (K,) and inlier masks (K, M); matches behind a camera count as outliers (the
-    cheirality of :func:`cheirality_ok`, from the same closed-form terms)."""
+def fit_in_front(theta: np.ndarray, phi: np.ndarray, fa: np.ndarray, fb: np.ndarray,
+                 min_parallax: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """For K hypotheses (``theta``, ``phi`` (K,)) and M matches: the angular epipolar errors of
+    :func:`epipolar_errors` and whether each triangulated point lies in front of both cameras (the
+    cheirality of :func:`cheirality_ok`, rays nearer parallel than ``min_parallax`` passing), each (K, M),
+    from the same closed-form terms (:func:`_epipolar_terms`)."""
+    theta, phi = np.asarray(theta, np.float64).reshape(-1), np.asarray(phi, np.float64).reshape(-1)
     residual, t_g, t_a = _epipolar_terms(theta, phi, fa, fb)
     err = _errors_from_terms(residual, t_g, t_a, fa, fb)
     c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
@@ -220,7 +223,14 @@ def _score(theta: np.ndarray, phi: np.ndarray, fa: np.ndarray, fb: np.ndarray,
         + fa[:, 1] * fb[:, 1]  # f_A . g
     det = 1.0 - b * b
     safe = np.where(det > 1e-12, det, 1.0)
-    front = (((t_a - b * t_g) / safe > 0) & ((b * t_a - t_g) / safe > 0)) | (det < 1e-6)
+    front = (((t_a - b * t_g) / safe > 0) & ((b * t_a - t_g) / safe > 0)) | (det < min_parallax)
+    return err, front
+
+
+def _score(theta: np.ndarray, phi: np.ndarray, fa: np.ndarray, fb: np.ndarray,
+           threshold: float) -> tuple[np.ndarray, np.ndarray]:
+    """MSAC cost (K,) and inlier masks (K, M); matches behind a camera count as outliers."""
+    err, front = fit_in_front(theta, phi, fa, fb)
     inl = (err < threshold) & front
     cost = np.where(inl, err**2, threshold**2).sum(1)
     return cost, inl
@@ -339,6 +349,7 @@ __all__ = [
     "epipolar_errors",
     "triangulate",
     "cheirality_ok",
+    "fit_in_front",
     "UprightFit",
     "refine_upright",
     "ransac_upright",

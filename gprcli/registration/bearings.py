@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gprcli.geometry.upright import rotate_y
+from gprcli.geometry.upright import fit_in_front
 
 
 @dataclass(frozen=True)
@@ -54,29 +54,11 @@ class BearingFit:
 
 def _inliers(theta: float, phi: np.ndarray, fa: np.ndarray, fb: np.ndarray,
              threshold: float) -> tuple[np.ndarray, np.ndarray]:
-    """Inlier masks (K, M) and truncated costs (K,) of K directions ``phi`` for one rotation (radians).
-
-    The same errors as :func:`~gprcli.geometry.upright.epipolar_errors` and the same cheirality as
-    :func:`~gprcli.geometry.upright.triangulate`, in closed form for a horizontal unit translation
-    ``t = (sin phi, 0, cos phi)``: with ``g = R f_B``, the epipolar residual is ``t . (g x f_A)``, the
-    two epipolar great circles' normals have lengths ``|t x g|`` and ``|t x f_A|``.
-    """
-    g = rotate_y(fb, theta)  # (M, 3)
-    n = np.cross(g, fa)
-    s, c = np.sin(phi)[:, None], np.cos(phi)[:, None]  # (K, 1)
-    t_g = s * g[None, :, 0] + c * g[None, :, 2]  # t . g, (K, M)
-    t_a = s * fa[None, :, 0] + c * fa[None, :, 2]  # t . f_A
-    num = np.abs(s * n[None, :, 0] + c * n[None, :, 2])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        err = np.maximum(num / np.sqrt(np.maximum(1.0 - t_g**2, 0.0)), num / np.sqrt(np.maximum(1.0 - t_a**2, 0.0)))
-    err = np.where(np.isfinite(err), err, np.pi)
-    # Midpoint triangulation lam_a f_A = lam_b g + t (unit baseline), as in upright.triangulate.
-    b = (fa * g).sum(1)[None]
-    det = 1.0 - b * b
-    safe = np.where(det > 1e-12, det, 1.0)
-    lam_a = (t_a - b * t_g) / safe
-    lam_b = (b * t_a - t_g) / safe
-    inlier = (err < threshold) & (lam_a > 0) & (lam_b > 0)
+    """Inlier masks (K, M) and truncated costs (K,) of K directions ``phi`` for one rotation (radians):
+    the epipolar errors and cheirality of :func:`~gprcli.geometry.upright.fit_in_front`, near-parallel
+    rays counting as behind (they say nothing of the direction)."""
+    err, front = fit_in_front(np.full(len(phi), theta), phi, fa, fb, min_parallax=0.0)
+    inlier = (err < threshold) & front
     cost = np.where(inlier, err**2, threshold**2).sum(1)
     return inlier, cost
 

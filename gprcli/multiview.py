@@ -8,6 +8,7 @@ import threading
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from gprcli.errors import InputError
 from gprcli.estimate import Estimator, PairEstimate
@@ -174,7 +175,11 @@ def reconstruct(
     features = [None] * v
     if v > 2 and (estimator.method != "gprnet" or all(f is not None for f in frames)):
         features = [estimator.view_features(f) for f in full]
-    with _ViewHelper(estimator, images, full) as helper:
+    # numpy's BLAS on one thread while the helper runs the backbone: OpenBLAS's second thread contends with
+    # ONNX Runtime's for the cores. Ranking the 45 pairs of a 10-view homes-world room (pair_order) took
+    # 2.25 / 1.83 s with two BLAS threads and 0.84 / 0.65 s with one, in alternated warm runs of
+    # reconstruct_files (tour s9700_00036 of homes_test), the same room.
+    with threadpool_limits(limits=1, user_api="blas"), _ViewHelper(estimator, images, full) as helper:
         estimates: dict[tuple[int, int], PairEstimate] = {}
         try:  # the helper stops once the pairs are registered, or one of them raised
             matched: dict[tuple[int, int], object] = {}  # each pair's SIFT matches, made once

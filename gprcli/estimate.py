@@ -290,7 +290,7 @@ class Estimator:
 
     def read(self, path: str | os.PathLike) -> np.ndarray:
         """A panorama at the network's input size."""
-        return read_panorama(path, self.input_size)
+        return read_panorama(path, self.input_size, needed_width=self.input_size[0])
 
     def predict(self, image_a: np.ndarray, image_b: np.ndarray) -> Prediction:
         """The network's prediction for a pair; each view's backbone map is computed once and kept

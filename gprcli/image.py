@@ -20,10 +20,17 @@ ASPECT_TOLERANCE = 0.01
 # Smallest panorama width (height: half of it) that still carries a room's layout; smaller input is an
 # error. Readers of training data pass their own minimum (the synthetic tours may be smaller).
 MIN_WIDTH = 256
+# JPEG decoding at a scale of 1/2, 1/4 or 1/8 (the decoder's own downscaling of its DCT blocks) where the
+# caller needs at most ``needed_width`` columns: the decoded image stays at least this many times as wide,
+# so the caller's area resampling still averages 2 x 2 pixels or more, as from a 2048-wide ZInD panorama
+# resized to the pipeline's 1024 (those, and anything less than 4 times as wide as needed, decode whole).
+DECODE_MARGIN = 2
+_REDUCED = {2: cv2.IMREAD_REDUCED_COLOR_2, 4: cv2.IMREAD_REDUCED_COLOR_4, 8: cv2.IMREAD_REDUCED_COLOR_8}
 
 
 def read_panorama(
-    path: str | os.PathLike, size: tuple[int, int] | None = None, *, min_width: int = MIN_WIDTH
+    path: str | os.PathLike, size: tuple[int, int] | None = None, *, min_width: int = MIN_WIDTH,
+    needed_width: int | None = None,
 ) -> np.ndarray:
     """Read an equirectangular panorama as float32 RGB in [0, 1], shape (H, W, 3).
 
@@ -31,6 +38,9 @@ def read_panorama(
         path: image file.
         size: (W, H) to resize to (area interpolation), or None to keep the file's size.
         min_width: the smallest width accepted (height: half of it), checked on the file's own size.
+        needed_width: the widest the caller will use the image: a JPEG at least 2 x ``DECODE_MARGIN``
+            times as wide is decoded at 1/2, 1/4 or 1/8 of its size (:func:`decode_scale`), so a
+            camera's 11008 x 5504 panorama costs 45 MB of floats instead of 727 MB. None: decode whole.
     Raises:
         InputError: the file is missing, unreadable, truncated, not 2:1 or smaller than ``min_width`` x
             ``min_width / 2``; the message names the file.
@@ -45,10 +55,60 @@ def read_panorama(
         raise InputError(f"{path}: the file is empty")
     if not _looks_complete(data):
         raise InputError(f"{path}: the image is truncated")
-    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    file_size = jpeg_size(data) if needed_width is not None else None
+    scale = 1 if file_size is None else decode_scale(file_size[0], needed_width)
+    if scale > 1:
+        image = cv2.imdecode(data, _REDUCED[scale] | cv2.IMREAD_IGNORE_ORIENTATION)
+        if image is not None:  # checked at the file's own size, as a whole decode would be
+            _check_size(path, *file_size, min_width=min_width)
+    else:
+        image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
     if image is None:
         raise InputError(f"{path}: not a readable JPEG or PNG image")
-    return to_rgb_float(image, path, size, min_width=min_width)
+    return to_rgb_float(image, path, size, min_width=0 if scale > 1 else min_width)
+
+
+def decode_scale(width: int, needed_width: int) -> int:
+    """The largest of 2, 4 and 8 that leaves a ``width``-wide image at least ``DECODE_MARGIN`` x
+    ``needed_width`` wide; 1 if none does."""
+    for scale in (8, 4, 2):
+        if width // scale >= DECODE_MARGIN * needed_width:
+            return scale
+    return 1
+
+
+# The JPEG frame headers (SOF0 to SOF15 but DHT, JPG and DAC), which carry the image's size.
+_SOF = set(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}
+
+
+def jpeg_size(data: np.ndarray) -> tuple[int, int] | None:
+    """A JPEG's (width, height) from its frame header, without decoding it; None for anything else (PNG,
+    a header not found)."""
+    raw = memoryview(np.ascontiguousarray(data, dtype=np.uint8))  # the headers only are read, not copied
+    if bytes(raw[:2]) != b"\xff\xd8":
+        return None
+    at = 2
+    while at + 4 <= len(raw):
+        if raw[at] != 0xFF:
+            return None
+        marker = raw[at + 1]
+        if marker == 0xFF:  # fill byte
+            at += 1
+            continue
+        if marker in (0x01, 0xD8) or 0xD0 <= marker <= 0xD7:  # no length
+            at += 2
+            continue
+        if marker in (0xD9, 0xDA):  # end of image, or the scan before any frame header
+            return None
+        length = int.from_bytes(raw[at + 2 : at + 4], "big")
+        if marker in _SOF:
+            if at + 9 > len(raw):
+                return None
+            height = int.from_bytes(raw[at + 5 : at + 7], "big")
+            width = int.from_bytes(raw[at + 7 : at + 9], "big")
+            return (width, height) if width and height else None
+        at += 2 + length
+    return None
 
 
 def _looks_complete(data: np.ndarray) -> bool:
@@ -86,14 +146,18 @@ def to_rgb_float(
         image = image.astype(np.float32) / np.float32(255.0)
     else:
         image = image.astype(np.float32)
-    h, w = image.shape[:2]
+    _check_size(name, image.shape[1], image.shape[0], min_width=min_width)
+    if size is not None:
+        image = resize_panorama(image, size)
+    return np.ascontiguousarray(image, dtype=np.float32)
+
+
+def _check_size(name: str | os.PathLike, w: int, h: int, *, min_width: int) -> None:
+    """Raises InputError unless (w, h) is 2:1 (within ``ASPECT_TOLERANCE``) and at least ``min_width`` wide."""
     if abs(w / h - 2.0) > 2.0 * ASPECT_TOLERANCE:
         raise InputError(f"{name}: {w}x{h} is not an equirectangular panorama (width must be 2 x height)")
     if w < min_width or h < min_width // 2:
         raise InputError(f"{name}: {w}x{h} is too small (at least {min_width}x{min_width // 2} is needed)")
-    if size is not None:
-        image = resize_panorama(image, size)
-    return np.ascontiguousarray(image, dtype=np.float32)
 
 
 def resize_panorama(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:

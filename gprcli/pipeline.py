@@ -40,9 +40,11 @@ def feature_image(image: np.ndarray) -> np.ndarray:
 def read_feature_images(paths: list[str | os.PathLike]) -> list[np.ndarray]:
     """Every panorama as a :func:`feature_image`, each decoded image dropped once it is made (a 2048 x 1024
     panorama is 25 MB as floats, its feature image 6 MB); a bad file raises :class:`InputError` naming it
-    before any work is done. Needs no network. The images are read-only (:func:`~gprcli.image.frozen`), so
-    what is kept per view is found again without hashing them."""
-    return [frozen(feature_image(read_panorama(p))) for p in paths]
+    before any work is done. Needs no network. A JPEG four or more times as wide as ``FEATURE_SIZE`` is
+    decoded at a fraction of its size (:func:`~gprcli.image.read_panorama`'s ``needed_width``). The images
+    are read-only (:func:`~gprcli.image.frozen`), so what is kept per view is found again without hashing
+    them."""
+    return [frozen(feature_image(read_panorama(p, needed_width=FEATURE_SIZE[0]))) for p in paths]
 
 
 def network_inputs(full: list[np.ndarray], paths: list[str | os.PathLike], estimator: Estimator) -> list[np.ndarray]:

@@ -116,3 +116,62 @@ def test_prepared_views_are_decoded_and_measured_once():
 
     for kept, view in ((estimator._maps, image), (estimator._frames, full), (estimator._features, full)):
         kept.get(view, again)
+
+
+# --------------------------------------------------------------------------------------------------
+# Large JPEGs decoded at a fraction of their size (read_panorama's needed_width)
+# --------------------------------------------------------------------------------------------------
+def _jpeg(path, width: int, height: int, segments: int = 0, progressive: bool = False):
+    """A smooth test JPEG; ``segments`` application segments (as a camera's EXIF and XMP) after SOI."""
+    y, x = np.mgrid[0:height, 0:width]
+    image = np.stack([x * 255 // max(width - 1, 1), y * 255 // max(height - 1, 1), (x + y) % 256], -1)
+    flags = [cv2.IMWRITE_JPEG_QUALITY, 95, cv2.IMWRITE_JPEG_PROGRESSIVE, int(progressive)]
+    ok, data = cv2.imencode(".jpg", image.astype(np.uint8), flags)
+    data = data.tobytes()
+    app = b"".join(b"\xff\xe1" + (60002).to_bytes(2, "big") + bytes(60000) for _ in range(segments))
+    path.write_bytes(data[:2] + app + data[2:])
+    return path
+
+
+def test_a_jpegs_size_is_read_from_its_frame_header(tmp_path):
+    from gprcli.image import jpeg_size
+
+    for name, kwargs in [("plain", {}), ("exif", {"segments": 3}), ("progressive", {"progressive": True})]:
+        path = _jpeg(tmp_path / f"{name}.jpg", 640, 320, **kwargs)
+        data = np.fromfile(str(path), np.uint8)
+        assert cv2.imdecode(data, cv2.IMREAD_UNCHANGED).shape == (320, 640, 3)
+        assert jpeg_size(data) == (640, 320), name
+    png = np.fromfile(str(_png(tmp_path / "a.png", 64, 32)), np.uint8)
+    assert jpeg_size(png) is None
+    cut = np.fromfile(str(_jpeg(tmp_path / "cut.jpg", 64, 32)), np.uint8)[:4]
+    assert jpeg_size(cut) is None
+
+
+def test_the_decoding_scale_keeps_twice_the_width_needed():
+    from gprcli.image import decode_scale
+
+    assert decode_scale(2048, 1024) == 1  # a ZInD panorama for the pipeline's 1024 columns: whole
+    assert decode_scale(4096, 1024) == 2
+    assert decode_scale(5760, 1024) == 2
+    assert decode_scale(11008, 1024) == 4
+    assert decode_scale(16384, 1024) == 8
+    assert decode_scale(2048, 512) == 2
+
+
+def test_a_large_jpeg_is_decoded_smaller_and_checked_at_its_own_size(tmp_path):
+    path = _jpeg(tmp_path / "big.jpg", 2048, 1024, segments=1)
+    whole = read_panorama(path)
+    assert whole.shape == (1024, 2048, 3)
+    reduced = read_panorama(path, needed_width=256)
+    assert reduced.shape == (256, 512, 3)  # 1/4: still twice the width needed
+    # The same picture: against the whole decode averaged 4 x 4, within JPEG's rounding.
+    averaged = cv2.resize(whole, (512, 256), interpolation=cv2.INTER_AREA)
+    assert np.abs(reduced - averaged).mean() < 0.01
+    assert read_panorama(path, (256, 128), needed_width=256).shape == (128, 256, 3)
+    # Checked at the file's own size: a 600 x 300 file decoded at 1/2 is still wide enough ...
+    small = _jpeg(tmp_path / "small.jpg", 600, 300)
+    assert read_panorama(small, needed_width=128).shape == (150, 300, 3)
+    # ... and a file that is not 2:1 is refused with its own size.
+    square = _jpeg(tmp_path / "square.jpg", 1200, 1200)
+    with pytest.raises(InputError, match=r"square\.jpg: 1200x1200 is not an equirectangular"):
+        read_panorama(square, needed_width=128)

@@ -148,19 +148,25 @@ def eval_command(
         help="Skip panoramas without an image (the protocol). --no-require-images lets oracle use every pair.",
     ),
     report: Path | None = typer.Option(None, help="Write the aggregate figures as JSON here."),
-    csv_path: Path | None = typer.Option(None, "--csv", help="Write per-pair results as CSV here."),
+    csv_path: Path | None = typer.Option(
+        None, "--csv", help="Write per-pair results as CSV here, each pair as it is scored."),
+    resume: bool = typer.Option(
+        False, help="Go on from the pairs already in the --csv file (an interrupted run's) instead of "
+                    "starting again; the summary covers them all."),
     min_confidence: float | None = MIN_CONFIDENCE_OPTION,
     runtime: str = RUNTIME_OPTION,
 ) -> None:
     """Score a registration method on ZInD pairs (R/T-mAA, errors, 2D/3D IoU, delta_1), and how many pairs
     it answers and how many answers are right at each confidence threshold from ``--min-confidence`` up."""
     from gprcli.data.zind import find_pairs, load_root
-    from gprcli.evaluate import evaluate, json_safe, write_csv
+    from gprcli.evaluate import CsvLog, evaluate, json_safe, read_csv
     from gprcli.metrics import aggregate, answering_by_kind
 
     try:
         if method != "oracle" and not require_images:
             raise InputError("--no-require-images only makes sense with --method oracle")
+        if resume and csv_path is None:
+            raise InputError("--resume needs --csv: the file of the pairs already scored")
         _check_outputs(report, csv_path)
         panos = load_root(zind, split=split, require_images=require_images)
         pairs = find_pairs(panos)
@@ -169,11 +175,30 @@ def eval_command(
             pairs = pairs[:limit]
         if not pairs:
             raise InputError(f"{zind}: no pairs to evaluate ({len(panos)} usable panoramas)")
-        console.print(f"{found} pairs found in {len(panos)} panoramas; evaluating {len(pairs)} with {method}")
+        order = {p.key: n for n, p in enumerate(pairs)}
+        done = []
+        if resume and csv_path.exists():  # the earlier run's pairs that this run asks for
+            done = [r for r in read_csv(csv_path) if r.key in order]
+        finished = {r.key for r in done}
+        todo = [p for p in pairs if p.key not in finished]
+        console.print(f"{found} pairs found in {len(panos)} panoramas; evaluating {len(pairs)} with {method}"
+                      + (f" ({len(done)} already in {csv_path})" if resume else ""))
         verifier = _verifier_config(min_confidence)
-        with progress_bar(f"eval {method}", len(pairs)) as advance:
-            results = evaluate(pairs, method, weights, columns, _layout_config(layout), progress=advance,
-                               refine=refine, verifier_config=verifier, runtime=runtime)
+        with contextlib.ExitStack() as stack:
+            log = stack.enter_context(CsvLog(csv_path, done)) if csv_path is not None else None
+            advance = stack.enter_context(progress_bar(f"eval {method}", len(pairs)))
+            advance(len(done))
+            try:
+                results = evaluate(todo, method, weights, columns, _layout_config(layout), progress=advance,
+                                   refine=refine, verifier_config=verifier, runtime=runtime,
+                                   on_result=None if log is None else log.add)
+            except KeyboardInterrupt:
+                if log is None:
+                    raise
+                console.print(f"interrupted: {log.count} of {len(pairs)} pairs are in {csv_path}; the same "
+                              "command with --resume goes on from them")
+                raise typer.Exit(130) from None
+        results = sorted(done + results, key=lambda r: order[r.key])
         summary = aggregate(results)
         lowest = verifier.min_confidence if method in ("auto", "sift") else 0.0
         thresholds = [t for t in sorted({lowest, *(x / 10 for x in range(5, 10))}) if t >= lowest]
@@ -186,7 +211,6 @@ def eval_command(
             write_text(report, json.dumps(json_safe(summary), indent=2) + "\n")
             console.print(f"report written to {report}")
         if csv_path is not None:
-            write_csv(results, csv_path)
             console.print(f"per-pair results written to {csv_path}")
     except GprError as err:
         fail(err)

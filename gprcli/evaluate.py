@@ -15,11 +15,12 @@ import os
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 import numpy as np
 from shapely.ops import unary_union
 
-from gprcli.atomic import write_text
+from gprcli.atomic import atomic_path, write_text
 from gprcli.data.targets import layout_depth_map, pair_targets
 from gprcli.data.zind import Pair
 from gprcli.errors import GprError, InputError
@@ -104,6 +105,7 @@ def evaluate(
     refine: bool = True,
     verifier_config: VerifierConfig = VerifierConfig(),
     runtime: str = "auto",
+    on_result: Callable[[PairResult], None] | None = None,
 ) -> list[PairResult]:
     """Run ``method`` on every pair and score it.
 
@@ -118,6 +120,8 @@ def evaluate(
         verifier_config: the verifier's settings (``auto``, ``sift``), its ``min_confidence`` above all;
             ignored with ``estimator``.
         runtime: where the networks run (:mod:`gprcli.runtime`); ignored with ``estimator``.
+        on_result: optional callable(result) called with each pair's result as soon as it is scored
+            (:class:`CsvLog.add`: nothing finished is lost if the run stops).
     Returns:
         One :class:`PairResult` per pair; a pair whose estimate raised a domain error counts as failed
         with the error as its reason.
@@ -156,6 +160,8 @@ def evaluate(
                 log.warning("%s: %s", pair.key, err)
                 results.append(PairResult(key=pair.key, failed=True, seconds=time.perf_counter() - start, reason=str(err),
                                           same_partial_room=pair.same_partial_room))
+            if on_result is not None:
+                on_result(results[-1])
             if progress is not None:
                 progress(1)
     return results
@@ -172,15 +178,96 @@ def _prepare(decoded: DecodedViews, pair: Pair) -> None:
                 return
 
 
+CSV_FIELDS = tuple(f.name for f in dataclasses.fields(PairResult))
+
+
+def _csv_row(result: PairResult) -> dict:
+    return {k: ("" if v is None else v) for k, v in dataclasses.asdict(result).items()}
+
+
 def write_csv(results: list[PairResult], path: str | os.PathLike) -> None:
-    """Per-pair results as CSV (one row per pair, the PairResult fields as columns)."""
-    fields = [f.name for f in dataclasses.fields(PairResult)]
+    """Per-pair results as CSV (one row per pair, the PairResult fields as columns), written at once."""
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=fields)
+    writer = csv.DictWriter(buf, fieldnames=CSV_FIELDS)
     writer.writeheader()
     for r in results:
-        writer.writerow({k: ("" if v is None else v) for k, v in dataclasses.asdict(r).items()})
+        writer.writerow(_csv_row(r))
     write_text(path, buf.getvalue())
+
+
+def _parse(name: str, text: str):
+    """One CSV cell back to its PairResult field's value (:func:`write_csv` writes None as an empty cell)."""
+    if name in ("key", "reason"):
+        return text if name == "key" or text else None
+    if name in ("failed", "same_partial_room"):
+        if text == "" and name == "same_partial_room":
+            return None
+        if text not in ("True", "False"):
+            raise ValueError(f"{name} must be True or False, got {text!r}")
+        return text == "True"
+    return None if text == "" else float(text)
+
+
+def read_csv(path: str | os.PathLike) -> list[PairResult]:
+    """The per-pair results of a :func:`write_csv` or :class:`CsvLog` file, as they were written.
+
+    Raises:
+        InputError: the file is not such a CSV (other columns, a cell that does not parse).
+    """
+    with open(path, newline="", encoding="utf-8") as f:
+        reader = csv.DictReader(f)
+        if tuple(reader.fieldnames or ()) != CSV_FIELDS:
+            raise InputError(f"{path}: not a gpr eval CSV (columns {', '.join(reader.fieldnames or [])}; "
+                             f"expected {', '.join(CSV_FIELDS)})")
+        try:
+            return [PairResult(**{k: _parse(k, row[k]) for k in CSV_FIELDS}) for row in reader]
+        except (TypeError, ValueError) as err:
+            raise InputError(f"{path}: line {reader.line_num}: {err}") from err
+
+
+class CsvLog:
+    """Per-pair results written to a CSV file as each pair is scored, so that a run that crashes or is
+    interrupted keeps every pair it finished (``gpr eval --csv``, and ``--resume`` to go on from them).
+
+    Opening writes the header and the ``kept`` results (a resumed run's earlier pairs); :meth:`add` appends
+    one row and flushes it to the disk. The finished file is what :func:`write_csv` writes of the same
+    results. A context manager: leaving it closes the file."""
+
+    def __init__(self, path: str | os.PathLike, kept: list[PairResult] = ()):
+        self.path = Path(path)
+        self.count = 0
+        # The header and the kept rows go to a new file that then takes the path's place (atomic_path), so
+        # that the old file is never left cut short; the rows after them are appended to it there.
+        with atomic_path(self.path) as tmp:
+            self._file = open(tmp, "w", newline="", encoding="utf-8")  # noqa: SIM115 - closed by close()
+            try:
+                self._writer = csv.DictWriter(self._file, fieldnames=CSV_FIELDS)
+                self._writer.writeheader()
+                for result in kept:
+                    self._writer.writerow(_csv_row(result))
+                    self.count += 1
+                self._sync()
+            except BaseException:
+                self._file.close()
+                raise
+
+    def add(self, result: PairResult) -> None:
+        self._writer.writerow(_csv_row(result))
+        self.count += 1
+        self._sync()
+
+    def _sync(self) -> None:
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> CsvLog:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
 def json_safe(summary: dict) -> dict:

@@ -211,19 +211,23 @@ class UprightFit:
 
 def fit_in_front(theta: np.ndarray, phi: np.ndarray, fa: np.ndarray, fb: np.ndarray,
                  min_parallax: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
-    """For K hypotheses (``theta``, ``phi`` (K,)) and M matches: the angular epipolar errors of
+    """For K hypotheses (``theta``, ``phi`` (K,); ``theta`` one value for all K where it is one rotation's
+    search) and M matches: the angular epipolar errors of
     :func:`epipolar_errors` and whether each triangulated point lies in front of both cameras (the
     cheirality of :func:`cheirality_ok`, rays nearer parallel than ``min_parallax`` passing), each (K, M),
     from the same closed-form terms (:func:`_epipolar_terms`)."""
-    theta, phi = np.asarray(theta, np.float64).reshape(-1), np.asarray(phi, np.float64).reshape(-1)
+    phi = np.asarray(phi, np.float64).reshape(-1)
+    theta = np.asarray(theta, np.float64)
+    theta = theta.reshape(()) if theta.size == 1 else theta.reshape(-1)  # one rotation: f_A . g once
     residual, t_g, t_a = _epipolar_terms(theta, phi, fa, fb)
     err = _errors_from_terms(residual, t_g, t_a, fa, fb)
-    c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
+    c, s = (np.cos(theta), np.sin(theta)) if theta.ndim == 0 else (np.cos(theta)[:, None], np.sin(theta)[:, None])
     b = c * (fa[:, 0] * fb[:, 0] + fa[:, 2] * fb[:, 2]) + s * (fa[:, 0] * fb[:, 2] - fa[:, 2] * fb[:, 0]) \
-        + fa[:, 1] * fb[:, 1]  # f_A . g
+        + fa[:, 1] * fb[:, 1]  # f_A . g: (K, M), or (M,) for one rotation
     det = 1.0 - b * b
-    safe = np.where(det > 1e-12, det, 1.0)
-    front = (((t_a - b * t_g) / safe > 0) & ((b * t_a - t_g) / safe > 0)) | (det < min_parallax)
+    # triangulate's two depths are these divided by a positive number (det, or 1 where det is near 0): only
+    # their signs matter here.
+    front = ((t_a - b * t_g > 0) & (b * t_a - t_g > 0)) | (det < min_parallax)
     return err, front
 
 

@@ -57,7 +57,7 @@ def _inliers(theta: float, phi: np.ndarray, fa: np.ndarray, fb: np.ndarray,
     """Inlier masks (K, M) and truncated costs (K,) of K directions ``phi`` for one rotation (radians):
     the epipolar errors and cheirality of :func:`~gprcli.geometry.upright.fit_in_front`, near-parallel
     rays counting as behind (they say nothing of the direction)."""
-    err, front = fit_in_front(np.full(len(phi), theta), phi, fa, fb, min_parallax=0.0)
+    err, front = fit_in_front(theta, phi, fa, fb, min_parallax=0.0)
     inlier = (err < threshold) & front
     cost = np.where(inlier, err**2, threshold**2).sum(1)
     return inlier, cost

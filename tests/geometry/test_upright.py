@@ -90,6 +90,26 @@ def test_closed_form_errors_and_cheirality_match_the_essential_matrix():
     assert 0 < inliers.sum() < inliers.size
 
 
+def test_one_rotations_search_gives_what_every_rotation_apart_gives():
+    """fit_in_front with one rotation for all directions (the bearing cue's search) computes f_A . g once:
+    the same errors and cheirality, to the bit, as that rotation repeated, and as the matrix definitions."""
+    from gprcli.geometry.upright import fit_in_front
+
+    rng = np.random.default_rng(5)
+    fa, fb = rng.normal(size=(200, 3)), rng.normal(size=(200, 3))
+    fa /= np.linalg.norm(fa, axis=1, keepdims=True)
+    fb /= np.linalg.norm(fb, axis=1, keepdims=True)
+    phi = np.radians(np.arange(0.0, 360.0, 0.25))
+    for theta in (0.3, -2.9):
+        err, front = fit_in_front(theta, phi, fa, fb, min_parallax=0.0)
+        err_k, front_k = fit_in_front(np.full(len(phi), theta), phi, fa, fb, min_parallax=0.0)
+        np.testing.assert_array_equal(err, err_k)
+        np.testing.assert_array_equal(front, front_k)
+        lam_a, lam_b, det = triangulate(np.float64(theta), phi[:, None], fa[None], fb[None])
+        np.testing.assert_array_equal(front, ((lam_a > 0) & (lam_b > 0)) | (det < 0.0))
+        assert 0 < front.sum() < front.size
+
+
 @pytest.mark.parametrize("theta_deg", [0.0, 33.0, -120.0, 179.0])
 def test_two_point_solver_exact(theta_deg):
     theta, t_xz = math.radians(theta_deg), (-0.8, 0.5)

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -27,9 +28,13 @@ class Layout:
         ceiling_v, floor_v: (N,) boundaries.
         depth: (N,) horizon depth per column, fused from both boundaries.
         height: floor-to-ceiling height (camera heights).
-        polygon: (K, 2) the room outline (X, Z) used downstream, as :attr:`LayoutConfig.polygon` says.
         raw_polygon: (K', 2) the simplified polygon through the per-column boundary points.
-        walls: the wall fit behind ``polygon`` when it is one ("walls" mode and the fit succeeded).
+        config, direction: how :attr:`polygon` is made from the points (``config.polygon``) and the wall
+            direction it is regularised along (None: estimated from the boundaries).
+
+    :attr:`polygon` and :attr:`walls` are fitted when first asked for: registration reads only the depths
+    and ``raw_polygon``, so the pairs of a many-view reconstruction, whose plan takes each view's layout
+    from its median boundaries, never pay for their own wall fits (two a pair, about 35 ms each).
     """
 
     u: np.ndarray
@@ -37,9 +42,32 @@ class Layout:
     floor_v: np.ndarray
     depth: np.ndarray
     height: float
-    polygon: np.ndarray
     raw_polygon: np.ndarray
-    walls: WallFit | None = None
+    config: LayoutConfig | None = field(default=None, repr=False)
+    direction: float | None = None
+
+    @cached_property
+    def _outline(self) -> tuple[np.ndarray, WallFit | None]:
+        config = LayoutConfig() if self.config is None else self.config
+        polygon, walls = None, None
+        if config.polygon == "walls":
+            noise = math.radians(config.boundary_noise_deg) * (1.0 + self.depth**2)
+            walls = fit_walls(depth_to_points(self.depth, self.u), self.direction, noise, config.walls)
+            polygon = None if walls is None else walls.polygon
+        elif config.polygon == "manhattan":
+            polygon = manhattan_polygon(self.depth, self.u, self.direction, simplify=config.simplify,
+                                        merge=config.merge)
+        return (self.raw_polygon if polygon is None else polygon), walls
+
+    @property
+    def polygon(self) -> np.ndarray:
+        """(K, 2) the room outline (X, Z) used downstream, as :attr:`LayoutConfig.polygon` says."""
+        return self._outline[0]
+
+    @property
+    def walls(self) -> WallFit | None:
+        """The wall fit behind :attr:`polygon` when it is one ("walls" mode and the fit succeeded)."""
+        return self._outline[1]
 
     @property
     def points(self) -> np.ndarray:
@@ -119,15 +147,6 @@ def layout_from_boundaries(
     u = column_centres(len(ceiling_v)) if u is None else np.asarray(u, dtype=np.float64)
     depth, height = horizon_depth_from_boundaries(ceiling_v, floor_v, config.max_depth)
     raw = raw_polygon(depth, u)
-    polygon, walls = None, None
-    if config.polygon == "walls":
-        noise = math.radians(config.boundary_noise_deg) * (1.0 + depth**2)
-        walls = fit_walls(depth_to_points(depth, u), direction, noise, config.walls)
-        polygon = None if walls is None else walls.polygon
-    elif config.polygon == "manhattan":
-        polygon = manhattan_polygon(depth, u, direction, simplify=config.simplify, merge=config.merge)
-    if polygon is None:
-        polygon = raw
-    return Layout(u, ceiling_v, np.asarray(floor_v, dtype=np.float64), depth, height, polygon, raw, walls)
+    return Layout(u, ceiling_v, np.asarray(floor_v, dtype=np.float64), depth, height, raw, config, direction)
 
 

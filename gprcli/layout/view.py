@@ -34,7 +34,7 @@ class Layout:
 
     :attr:`polygon` and :attr:`walls` are fitted when first asked for: registration reads only the depths
     and ``raw_polygon``, so the pairs of a many-view reconstruction, whose plan takes each view's layout
-    from its median boundaries, never pay for their own wall fits (two a pair, about 35 ms each).
+    from its median boundaries, never pay for their own wall fits (two a pair, about 25 ms each).
     """
 
     u: np.ndarray

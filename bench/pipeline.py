@@ -76,8 +76,12 @@ def main() -> None:
     only["network forward, views seen before"] = "a view's later pairs"
     t, pred = timed(lambda: refine_boundaries(pred, fa, fb), args.repeat)
     rows.append(("boundaries on image edges", t))
-    t, (la, lb) = timed(lambda: layouts_from_prediction(pred, estimator.layout_config, frames), args.repeat)
-    rows.append(("layouts from boundaries", t))
+    def fitted(layouts):  # a layout's walls are fitted when first asked for: time the fits with the layouts
+        return tuple(layout for layout in layouts if layout.polygon is not None)
+
+    t, (la, lb) = timed(lambda: fitted(layouts_from_prediction(pred, estimator.layout_config, frames)),
+                        args.repeat)
+    rows.append(("layouts from boundaries (with the wall fits)", t))
     t, reg = timed(lambda: register_prediction(la, lb, pred, estimator.ransac_config), args.repeat)
     rows.append(("registration (RANSAC + refit)", t))
     if reg.ok:

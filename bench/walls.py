@@ -96,6 +96,7 @@ def main() -> None:
             start = time.perf_counter()
             layout = layout_from_boundaries(prediction.ceiling_v[0], prediction.floor_v[0], prediction.u, config,
                                             direction)
+            layout.polygon  # noqa: B018 - the polygon is fitted when first asked for: time the fit too
             seconds[mode] += time.perf_counter() - start
             plan = fuse([layout], [Pose.identity()])  # the plan `gpr layout` writes
             row[mode] = (len(plan.polygon), iou2d(plan.polygon, pano.layout_visible))

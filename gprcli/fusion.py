@@ -37,7 +37,7 @@ from gprcli.errors import GeometryError
 from gprcli.geometry.polygon import from_shapely, iou, largest_polygon, to_shapely
 from gprcli.geometry.pose import Pose
 from gprcli.layout import Layout
-from gprcli.layout.walls import WallConfig, difference_pieces, is_sliver, small_feature_change
+from gprcli.layout.walls import WallConfig, difference_pieces, is_sliver, only_noise
 
 log = logging.getLogger(__name__)
 
@@ -362,12 +362,15 @@ def _remove_smallest(walls: list[_Wall], original: Polygon, allowance: float, re
             trial_poly = _outline(trial, reach)
             if not _simple(trial_poly) or len(trial_poly.exterior.coords) - 1 >= count:
                 continue
-            change = small_feature_change(poly, trial_poly, feature, width)
-            if change is not None:
-                candidates.append((change, trial, trial_poly))
-    # The least change whose outline is also within a feature of the union (so that removals one after
-    # another do not eat a large part), the first of equals: measured from the least change up.
-    for _, trial, trial_poly in sorted(candidates, key=lambda c: c[0]):
+            difference = poly.symmetric_difference(trial_poly)
+            candidates.append((float(difference.area), trial, trial_poly, difference))
+    # The least change that is only noise (small_feature_change) and whose outline is also within a
+    # feature of the union (so that removals one after another do not eat a large part), the first of
+    # equals: measured from the least change up, so that the pieces of the larger changes are never
+    # needed (the same choice as testing every candidate first).
+    for _, trial, trial_poly, difference in sorted(candidates, key=lambda c: c[0]):
+        if not only_noise(difference, feature, width):
+            continue
         drift = difference_pieces(original.symmetric_difference(trial_poly), width)
         if all(g.area < feature**2 or is_sliver(g, width) for g in drift):
             return trial

@@ -433,8 +433,14 @@ def small_feature_change(before: Polygon, after: Polygon, feature: float, width:
     """
     difference = before.symmetric_difference(after)
     change = float(difference.area)
-    thin = all(is_sliver(g, width) for g in difference_pieces(difference, width))
-    return change if change < feature**2 or thin else None
+    return change if only_noise(difference, feature, width) else None
+
+
+def only_noise(difference, feature: float, width: float) -> bool:
+    """Whether the area between two polygons (their symmetric difference) is noise by the rule of
+    :func:`small_feature_change`: less than a ``feature`` square, or slivers narrower than ``width``."""
+    return (float(difference.area) < feature**2
+            or all(is_sliver(g, width) for g in difference_pieces(difference, width)))
 
 
 def difference_pieces(difference, width: float) -> list[Polygon]:
@@ -477,18 +483,20 @@ def _remove_small_features(lines: list[_Line], scene: _Scene, feature: float, wi
                 break
             lines = min(untangled, key=lambda t: t[:2])[2]
             continue
-        best = None
+        trials = []
         for k in range(len(lines)):
             trial = lines[:k] + lines[k + 1 :]
             trial_corners = _corners(trial, scene)
             trial_poly = _polygon(trial_corners)
             if len(trial_corners) < len(corners) and trial_poly.is_valid:
-                change = small_feature_change(poly, trial_poly, feature, width)
-                if change is not None and (best is None or change < best[0]):
-                    best = (change, trial)
+                difference = poly.symmetric_difference(trial_poly)
+                trials.append((float(difference.area), k, trial, difference))
+        # The least change that is only noise (small_feature_change), the first wall of equals: from the
+        # least change up, so that the pieces of the larger changes are never needed.
+        best = next((t for t in sorted(trials, key=lambda t: t[:2]) if only_noise(t[3], feature, width)), None)
         if best is None:
             break
-        lines = best[1]
+        lines = best[2]
     return lines
 
 

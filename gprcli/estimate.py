@@ -49,6 +49,9 @@ log = logging.getLogger(__name__)
 WEIGHTS_DIR = Path(__file__).parent / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "gprnet-lite0.safetensors"
 METHODS = ("gprnet", "sift", "auto")
+# The method of `gpr register`, `gpr reconstruct` and `gpr eval`, and of an Estimator or evaluate() not told
+# otherwise: the verifier over the wall directions, SIFT and the network (the README's figures).
+DEFAULT_METHOD = "auto"
 # Narrower images are not refined: their wall directions are too coarse to snap to (4 deg off on a
 # 256-wide pair), and a 1-pixel edge there is 4 pixels of the 1024-wide images the refinement was tuned on.
 REFINE_MIN_WIDTH = 512
@@ -164,7 +167,7 @@ class Estimator:
     """Registers pairs of panorama images with one method; loads the network once, lazily.
 
     Args:
-        method: "gprnet", "sift" or "auto".
+        method: "gprnet", "sift" or "auto" (:data:`DEFAULT_METHOD`, as on the command line).
         weights: checkpoint file; default the weights shipped in the package.
         layout_config, ransac_config: post-processing settings.
         model: an already built network to use instead of loading ``weights``.
@@ -176,7 +179,7 @@ class Estimator:
 
     def __init__(
         self,
-        method: str = "gprnet",
+        method: str = DEFAULT_METHOD,
         weights: str | os.PathLike | None = None,
         layout_config: LayoutConfig = LayoutConfig(),
         ransac_config: RansacConfig = RansacConfig(),

@@ -24,7 +24,7 @@ from gprcli.atomic import atomic_path, write_text
 from gprcli.data.targets import layout_depth_map, pair_targets
 from gprcli.data.zind import Pair
 from gprcli.errors import GprError, InputError
-from gprcli.estimate import Estimator, PairEstimate, estimate_from_prediction
+from gprcli.estimate import DEFAULT_METHOD, Estimator, PairEstimate, estimate_from_prediction
 from gprcli.fusion import fuse
 from gprcli.geometry.polygon import from_shapely, largest_polygon, to_shapely
 from gprcli.geometry.pose import Pose
@@ -95,7 +95,7 @@ def score_pair(pair: Pair, estimate: PairEstimate, seconds: float) -> PairResult
 
 def evaluate(
     pairs: list[Pair],
-    method: str = "gprnet",
+    method: str = DEFAULT_METHOD,
     weights: str | os.PathLike | None = None,
     columns: int = 256,
     layout_config: LayoutConfig = LayoutConfig(),
@@ -111,7 +111,7 @@ def evaluate(
 
     Args:
         pairs: ZInD pairs (images are needed except for ``oracle``).
-        method: "gprnet", "sift", "auto" or "oracle".
+        method: "gprnet", "sift", "auto" (:data:`~gprcli.estimate.DEFAULT_METHOD`) or "oracle".
         columns: columns of the oracle's GT targets (the network has its own).
         progress: optional callable(advance) called once per pair.
         estimator: reuse an already loaded estimator (e.g. a model being trained).

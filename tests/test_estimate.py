@@ -68,3 +68,16 @@ def test_decoded_views_decode_each_file_once(tmp_path, views, monkeypatch):
     decoded.get(paths[2])  # keeps the last two: the first is decoded again
     decoded.get(paths[0])
     assert len(reads) == 4
+
+
+def test_the_library_and_the_command_line_default_to_the_same_method():
+    import inspect
+
+    from gprcli import cli
+    from gprcli.estimate import DEFAULT_METHOD
+    from gprcli.evaluate import evaluate
+
+    assert Estimator().method == DEFAULT_METHOD == "auto"
+    assert inspect.signature(evaluate).parameters["method"].default == DEFAULT_METHOD
+    assert cli.METHOD_OPTION.default == DEFAULT_METHOD  # gpr register, gpr reconstruct
+    assert inspect.signature(cli.eval_command).parameters["method"].default.default == DEFAULT_METHOD

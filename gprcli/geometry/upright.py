@@ -214,7 +214,7 @@ def fit_in_front(theta: np.ndarray, phi: np.ndarray, fa: np.ndarray, fb: np.ndar
     """For K hypotheses (``theta``, ``phi`` (K,); ``theta`` one value for all K where it is one rotation's
     search) and M matches: the angular epipolar errors of
     :func:`epipolar_errors` and whether each triangulated point lies in front of both cameras (the
-    cheirality of :func:`cheirality_ok`, rays nearer parallel than ``min_parallax`` passing), each (K, M),
+    cheirality of :func:`cheirality_ok`, rays nearer parallel than ``min_parallax`` passing; none with 0), each (K, M),
     from the same closed-form terms (:func:`_epipolar_terms`)."""
     phi = np.asarray(phi, np.float64).reshape(-1)
     theta = np.asarray(theta, np.float64)
@@ -227,7 +227,9 @@ def fit_in_front(theta: np.ndarray, phi: np.ndarray, fa: np.ndarray, fb: np.ndar
     det = 1.0 - b * b
     # triangulate's two depths are these divided by a positive number (det, or 1 where det is near 0): only
     # their signs matter here.
-    front = ((t_a - b * t_g > 0) & (b * t_a - t_g > 0)) | (det < min_parallax)
+    front = (t_a - b * t_g > 0) & (b * t_a - t_g > 0)
+    if min_parallax > 0:  # 0: no ray passes, not even where rounding makes det of parallel rays negative
+        front = front | (det < min_parallax)
     return err, front
 
 

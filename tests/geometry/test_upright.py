@@ -201,3 +201,18 @@ def test_bad_input_raises_geometry_error():
         ransac_upright(np.ones((5, 2)), np.ones((5, 2)), threshold=1e-3)
     with pytest.raises(GeometryError):
         ransac_upright(np.ones((5, 3)), np.ones((4, 3)), threshold=1e-3)
+
+
+def test_without_a_parallax_allowance_parallel_rays_are_never_in_front():
+    # The same bearing in both views (a point at infinity, the same image twice) fixes no direction. Where
+    # rounding puts f_A . g a hair above 1 (its det below 0), it must still not pass as in front.
+    from gprcli.geometry.upright import fit_in_front
+
+    rng = np.random.default_rng(0)
+    f = rng.normal(size=(2000, 3))
+    f /= np.linalg.norm(f, axis=1, keepdims=True)
+    assert ((f[:, 0] ** 2 + f[:, 2] ** 2) + f[:, 1] ** 2 > 1.0).any()  # such rays are among them
+    err, front = fit_in_front(0.0, np.linspace(0.0, 6.0, 7), f, f, min_parallax=0.0)
+    assert np.all(err < 1e-6) and not front.any()
+    _, passing = fit_in_front(0.0, np.linspace(0.0, 6.0, 7), f, f)  # the default allowance lets them pass
+    assert passing.all()

@@ -254,6 +254,11 @@ def layout_agreement(pose: Pose, layout_a: Layout, layout_b: Layout, prediction:
     return float(np.mean(d < config.refine_threshold)) if len(d) else 0.0
 
 
+def _truncated_cost(r: np.ndarray, threshold: float) -> float:
+    """The cost that :func:`refine_pose` lowers: sum of min(r^2, threshold^2)."""
+    return float(np.minimum(r * r, threshold * threshold).sum())
+
+
 def refine_pose(
     pose: Pose,
     layout_a: Layout,
@@ -267,8 +272,16 @@ def refine_pose(
     RANSAC's pose rests on the predicted correspondences; the layouts themselves say more about the
     pose: every co-visible boundary point of B must land on A's outline, and every one of A's on B's.
     Gauss-Newton on :func:`outline_residuals`; points farther off than ``refine_threshold`` are outliers.
-    The refined pose is kept if at least as many points fit it as fitted the original. With
-    ``fix_rotation`` only the translation moves.
+    It stops at the first step that would raise the truncated cost (sum of min(r^2, threshold^2)), keeping
+    the pose before it. Where the nearest edges change under a step, the steps overshoot and oscillate:
+    taking every step, 72 of the 99 refinements of `gpr eval` on the 18 real pairs ran all 10 iterations,
+    their last steps up to 0.21 camera heights long. Stopping there, `gpr reconstruct`'s 10-view
+    `homes_test` room (tour s9700_00036) measures the layouts 798 times instead of 1061, with the same poses
+    to 1e-6; `gpr eval --limit 100` on `synth_val` and `homes_val2`, where it was checked first, answers
+    the same pairs with the same right answers (2D IoU 0.8698 -> 0.8702 and 0.4324 -> 0.4324); the 18 real
+    pairs keep their poses (errors equal to 1e-5; R-mAA@10 0.928, T-mAA@10 0.872; 2D IoU 0.7285 -> 0.7282,
+    plans' straightening flipping on rounding). The refined pose is kept if at least as many points fit it as
+    fitted the original. With ``fix_rotation`` only the translation moves.
     Returns (pose, whether it was refined).
     """
     if config.refine_iterations <= 0:
@@ -278,6 +291,7 @@ def refine_pose(
     if len(r) < config.min_inliers:
         return pose, False
     start_inliers = int((np.abs(r) < config.refine_threshold).sum())
+    cost = _truncated_cost(r, config.refine_threshold)
     for _ in range(config.refine_iterations):
         inlier = np.abs(r) < config.refine_threshold
         if inlier.sum() < 3:
@@ -286,9 +300,12 @@ def refine_pose(
             step = np.concatenate([[0.0], np.linalg.lstsq(jac[inlier, 1:], -r[inlier], rcond=None)[0]])
         else:
             step = np.linalg.lstsq(jac[inlier], -r[inlier], rcond=None)[0]
-        theta += math.degrees(step[0])
-        t = t + step[1:]
-        r, jac = outline_residuals(theta, t, layout_a, layout_b, prediction, config)  # at the new pose
+        new_theta, new_t = theta + math.degrees(step[0]), t + step[1:]
+        new_r, new_jac = outline_residuals(new_theta, new_t, layout_a, layout_b, prediction, config)
+        new_cost = _truncated_cost(new_r, config.refine_threshold)
+        if new_cost > cost:  # the step overshot (the nearest edges changed under it): keep the pose before
+            break
+        theta, t, r, jac, cost = new_theta, new_t, new_r, new_jac, new_cost
         if abs(step[0]) < 1e-5 and np.abs(step[1:]).max() < 1e-5:
             break
     if int((np.abs(r) < config.refine_threshold).sum()) < start_inliers:

@@ -156,6 +156,37 @@ def test_refine_pose_pulls_a_near_miss_onto_the_layouts():
     assert refine_pose(off, layout_a, layout_b, pred, RansacConfig(refine_iterations=0)) == (off, False)
 
 
+def test_refine_pose_never_raises_the_truncated_cost():
+    """Gauss-Newton steps that overshoot (the nearest edges change under them) are not taken: on noisy
+    boundaries the cost that the refinement lowers, sum of min(r^2, threshold^2), does not rise with more
+    iterations, and no refined pose fits worse than its start. (Taking every step, the cost rose from one
+    iteration count to the next on 7 of these 60 starts, and 10 iterations ended above the best of them on
+    5.)"""
+    import dataclasses
+
+    from gprcli.registration import RansacConfig, outline_residuals, refine_pose
+
+    layout_a, layout_b, pred = two_views("L")
+    rng = np.random.default_rng(1)
+    floors = pred.floor_v + rng.normal(0.0, 0.03, pred.floor_v.shape)
+    layout_a, layout_b = (layout_from_boundaries(pred.ceiling_v[k], floors[k], pred.u) for k in range(2))
+    pred = dataclasses.replace(pred, floor_v=floors)
+
+    def cost(pose, config):
+        r, _ = outline_residuals(pose.rotation_deg, pose.t, layout_a, layout_b, pred, config)
+        return float(np.minimum(r * r, config.refine_threshold**2).sum())
+
+    for _ in range(60):
+        start = Pose(GT.rotation_deg + rng.uniform(-15, 15), tuple(GT.t + rng.uniform(-0.8, 0.8, 2)))
+        costs = [cost(start, RansacConfig())]
+        for n in range(1, 11):
+            config = RansacConfig(refine_iterations=n)
+            refined, changed = refine_pose(start, layout_a, layout_b, pred, config)
+            costs.append(cost(refined, config))
+            assert changed or refined == start
+        assert all(b <= a + 1e-9 for a, b in zip(costs, costs[1:], strict=False)), costs
+
+
 def test_nearest_on_polygon():
     from gprcli.registration import nearest_on_polygon
 

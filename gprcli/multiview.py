@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import threading
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,13 @@ PAIR_ORDERS = (ALL_PAIRS, RANKED_PAIRS)
 # this confident and needs no more pairs to check it (StopRule).
 CONFIDENT = 0.9
 MIN_REGISTERED = 3
+# Pairs registered at once (_PairsAhead). Most of a pair's work holds the GIL, yet two at a time use the
+# second core, which the views' helper leaves idle once it has described every view. The 10-view
+# homes_test room (tour s9700_00036), warm, one at a time and two, alternated three times (two runs
+# each): 4.81, 4.78, 4.64, 4.71, 4.46, 4.51 s against 4.61, 4.49, 4.31, 4.44, 4.54, 4.47 s, the same poses;
+# `python bench/multiview.py` cold 6.0 and 5.7 s against 5.4 and 5.4 s, peak 782-793 MB against 835-862
+# MB. The shared sample's six views (12 pairs) gain nothing: cold 3.6 and 3.5 s against 3.7 and 3.5 s.
+PAIRS_AHEAD = 2
 
 
 @dataclass(frozen=True)
@@ -151,7 +159,8 @@ def reconstruct(
     its first pairs did not join. The poses are chained along the most confident
     registrations (a maximum spanning tree grown from view 0, Prim's algorithm), so a view that does not
     see view 0 well can still join through another. Each view's layout is the median of its boundaries
-    over the pairs it is in.
+    over the pairs it is in. The next pair in the order registers on a thread while the one before it does
+    (:data:`PAIRS_AHEAD`, :class:`_PairsAhead`), with the same results as one pair at a time.
 
     Args:
         images: V >= 2 panoramas at the network's input size.
@@ -179,10 +188,20 @@ def reconstruct(
     # ONNX Runtime's for the cores. Ranking the 45 pairs of a 10-view homes-world room (pair_order) took
     # 2.25 / 1.83 s with two BLAS threads and 0.84 / 0.65 s with one, in alternated warm runs of
     # reconstruct_files (tour s9700_00036 of homes_test), the same room.
-    with threadpool_limits(limits=1, user_api="blas"), _ViewHelper(estimator, images, full) as helper:
+    def register(i: int, j: int) -> PairEstimate:
+        pair_features = None if features[i] is None else (features[i], features[j])
+        estimate = estimator.estimate(images[i], images[j], full[i], full[j], (frames[i], frames[j]),
+                                      pair_features, matched.get((i, j)))
+        if same_image(images[i], images[j]):  # a duplicate says nothing about where it was taken
+            failed = Registration.failed("the same image twice", estimator.method)
+            estimate = dataclasses.replace(estimate, registration=failed)
+        return estimate
+
+    matched: dict[tuple[int, int], object] = {}  # each pair's SIFT matches, made once
+    with (threadpool_limits(limits=1, user_api="blas"), _ViewHelper(estimator, images, full) as helper,
+          _PairsAhead(register, PAIRS_AHEAD) as ahead):
         estimates: dict[tuple[int, int], PairEstimate] = {}
-        try:  # the helper stops once the pairs are registered, or one of them raised
-            matched: dict[tuple[int, int], object] = {}  # each pair's SIFT matches, made once
+        try:  # the helpers stop once the pairs are registered, or one of them raised
             order = pair_order(features, estimator, matched) if pairs == RANKED_PAIRS else [
                 (i, j) for i in range(v) for j in range(i + 1, v)]
             tally = Tally(v, stop)
@@ -191,12 +210,8 @@ def reconstruct(
                     if progress is not None:
                         progress(1)
                     continue
-                pair_features = None if features[i] is None else (features[i], features[j])
-                estimate = estimator.estimate(images[i], images[j], full[i], full[j], (frames[i], frames[j]),
-                                              pair_features, matched.get((i, j)))
-                if same_image(images[i], images[j]):  # a duplicate says nothing about where it was taken
-                    failed = Registration.failed("the same image twice", estimator.method)
-                    estimate = dataclasses.replace(estimate, registration=failed)
+                ahead.start([p for p in order[n:] if pairs != RANKED_PAIRS or tally.needed(*p)])
+                estimate = ahead.result((i, j))
                 estimates[(i, j)] = estimate
                 tally.add(i, j, estimate.registration)
                 if progress is not None:
@@ -207,6 +222,7 @@ def reconstruct(
                     break
         finally:
             helper.stop()
+            ahead.stop()
 
         # Per-view layouts: median boundaries over the pairs registered.
         layouts = []
@@ -291,6 +307,49 @@ class _ViewHelper:
                 estimator.appearance.description(image)
         except Exception:  # noqa: BLE001 - raised again, where it matters, by the pair that needs the value
             return
+
+
+class _PairsAhead:
+    """Threads that register the next pairs of the order while the one before them registers, their
+    results read in order (:meth:`result`). A pair's registration depends on its two views alone, so each
+    result is the one the pair gets on its own; a pair started and then not needed (the results before it
+    settled its views) is dropped. Without threads (``width`` 1) each pair registers when its result is
+    read. Leaving the ``with`` block waits for the pairs still running (ONNX Runtime at the interpreter's
+    exit aborts, :class:`_ViewHelper`)."""
+
+    def __init__(self, register, width: int):
+        self._register = register
+        self._width = width
+        self._pool = ThreadPoolExecutor(max_workers=width, thread_name_prefix="gprcli-pairs") if width > 1 else None
+        self._started: dict[tuple[int, int], Future] = {}
+
+    def __enter__(self) -> _PairsAhead:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+
+    def start(self, upcoming: list[tuple[int, int]]) -> None:
+        """Start the first ``width`` pairs of ``upcoming`` (the pairs still needed, in order) that are not
+        started yet."""
+        if self._pool is None:
+            return
+        for pair in upcoming[: self._width]:
+            if pair not in self._started:
+                self._started[pair] = self._pool.submit(self._register, *pair)
+
+    def result(self, pair: tuple[int, int]):
+        """The pair's registration: its thread's, or made now if it was not started."""
+        future = self._started.pop(pair, None)
+        return self._register(*pair) if future is None else future.result()
+
+    def stop(self) -> None:
+        """Drop the pairs not started yet (those running finish)."""
+        for future in self._started.values():
+            future.cancel()
+        self._started.clear()
 
 
 def pair_order(features: list, estimator: Estimator, matched: dict | None = None) -> list[tuple[int, int]]:

@@ -118,3 +118,41 @@ def test_a_pair_that_raises_ends_the_reconstruction_with_its_error_not_an_abort(
     proc = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 1, proc.stderr[-2000:]
     assert "GeometryError: this pair cannot be registered" in proc.stderr
+
+
+def test_pairs_registered_ahead_give_the_same_reconstruction_as_one_at_a_time(monkeypatch):
+    """With the next pairs started on threads (PAIRS_AHEAD), ranked registration keeps the same pairs, in
+    the same order, with the same poses and plan as one pair at a time; a pair started and then not needed
+    is dropped."""
+    from pathlib import Path
+
+    import gprcli.multiview as multiview
+    from gprcli.estimate import Estimator
+    from gprcli.pipeline import read_inputs
+
+    examples = Path(__file__).resolve().parents[1] / "examples"
+    paths = [examples / f"pair{i}" / f"{side}.jpg" for i in (1, 2, 3) for side in "ab"]
+    estimator = Estimator("auto")
+    images, full = read_inputs(paths, estimator)
+    index = {id(image): k for k, image in enumerate(images)}
+    estimate, calls = estimator.estimate, []
+
+    def recorded(image_a, image_b, *args, **kwargs):
+        calls.append((index[id(image_a)], index[id(image_b)]))
+        return estimate(image_a, image_b, *args, **kwargs)
+
+    monkeypatch.setattr(estimator, "estimate", recorded)
+    results = {}
+    for width in (1, 2):
+        monkeypatch.setattr(multiview, "PAIRS_AHEAD", width)
+        calls.clear()
+        results[width] = (multiview.reconstruct(images, estimator, full_images=full, partial=True), set(calls))
+    (one, one_calls), (two, two_calls) = results[1], results[2]
+    assert list(two.estimates) == list(one.estimates) and one_calls == set(one.estimates)
+    assert two_calls >= one_calls
+    for a, b in zip(one.poses, two.poses, strict=True):
+        assert (a is None) == (b is None)
+        if a is not None:
+            assert a.rotation_deg == b.rotation_deg
+            np.testing.assert_array_equal(a.translation, b.translation)
+    np.testing.assert_array_equal(one.plan.polygon, two.plan.polygon)

@@ -193,6 +193,10 @@ def train(
         torch.distributed.all_gather(gathered, checksum)
         if dist.main:
             _append(log_file, {"step": step, "weight_checksums": [float(g) for g in gathered]})
+        # Every rank leaves together, none tearing its connections down while another still uses them:
+        # without this, the second rank of tests/test_train.py's torchrun run aborted at exit ("terminate
+        # called without an active exception") in 2 of 8 runs; with it, 0 of 6.
+        torch.distributed.barrier()
         torch.distributed.destroy_process_group()
     return out / "best.safetensors"
 

@@ -10,7 +10,9 @@ cold ``gpr reconstruct`` (seconds, peak memory) against a cold ``gpr register`` 
 the reconstruction's cost in cold pairs.
 
 ``--pairs all`` registers every pair (:data:`gprcli.multiview.ALL_PAIRS`); ``ranked`` (the default) the
-likeliest first, until every view is placed (:func:`gprcli.multiview.reconstruct`).
+likeliest first, until every view is placed (:func:`gprcli.multiview.reconstruct`). ``--pairs-ahead N``
+registers N pairs at once in the warm runs (:data:`gprcli.multiview.PAIRS_AHEAD`; 1: one at a time); the
+cold processes always run the default. ``--no-cold`` leaves the cold processes out.
 """
 
 from __future__ import annotations
@@ -32,6 +34,8 @@ def main() -> None:
     parser.add_argument("--pairs", choices=("all", "ranked"), default="ranked")
     parser.add_argument("--threads", type=int, default=2, help="torch's threads (with --runtime torch)")
     parser.add_argument("--runtime", default="auto", help="auto, onnx or torch (gprcli.runtime)")
+    parser.add_argument("--pairs-ahead", type=int, default=None, help="pairs registered at once, warm runs")
+    parser.add_argument("--no-cold", action="store_true", help="leave the cold processes out")
     args = parser.parse_args()
     if args.runtime == "torch":
         import torch
@@ -41,6 +45,11 @@ def main() -> None:
     from gprcli.estimate import Estimator
     from gprcli.metrics import iou2d, rotation_error_deg
     from gprcli.pipeline import reconstruct_files
+
+    if args.pairs_ahead is not None:
+        import gprcli.multiview
+
+        gprcli.multiview.PAIRS_AHEAD = args.pairs_ahead
 
     rooms: dict[str, list] = {}
     for p in load_root(Path(args.data)):
@@ -71,6 +80,8 @@ def main() -> None:
         placed = sum(p is not None for p in rec.poses)
         print(f"{key:36s} {len(views):5d} {len(rec.estimates):5d} {placed:6d} {seconds:7.1f} {peak:7.0f} "
               f"{iou:12.3f}  {' '.join(errors)}", flush=True)
+    if args.no_cold:
+        return
     gpr = [sys.executable, "-m", "gprcli.cli"]
     options = ["--runtime", args.runtime] + (["--all-pairs"] if args.pairs == "all" else [])
     print(f"cold processes ({estimator.network.runtime}): {'room':24s} {'reconstruct s':>13s} {'peak MB':>7s} "

@@ -31,6 +31,8 @@ MIN_REGISTERED = 3
 # each): 4.81, 4.78, 4.64, 4.71, 4.46, 4.51 s against 4.61, 4.49, 4.31, 4.44, 4.54, 4.47 s, the same poses;
 # `python bench/multiview.py` cold 6.0 and 5.7 s against 5.4 and 5.4 s, peak 782-793 MB against 835-862
 # MB. The shared sample's six views (12 pairs) gain nothing: cold 3.6 and 3.5 s against 3.7 and 3.5 s.
+# Three at once lose (`python bench/multiview.py --pairs-ahead 2|3 --no-cold`, the ten views, alternated:
+# 4.5, 4.5, 4.8 s against 5.0, 4.9, 4.8 s).
 PAIRS_AHEAD = 2
 
 

@@ -280,8 +280,11 @@ def refine_pose(
     to 1e-6; `gpr eval --limit 100` on `synth_val` and `homes_val2`, where it was checked first, answers
     the same pairs with the same right answers (2D IoU 0.8698 -> 0.8702 and 0.4324 -> 0.4324); the 18 real
     pairs keep their poses (errors equal to 1e-5; R-mAA@10 0.928, T-mAA@10 0.872; 2D IoU 0.7285 -> 0.7282,
-    plans' straightening flipping on rounding). The refined pose is kept if at least as many points fit it as
-    fitted the original. With ``fix_rotation`` only the translation moves.
+    plans' straightening flipping on rounding). On 400 homes-world test pairs (`python bench/structure.py
+    --data homes_test --per-kind 200 --weights-list 0`) one right answer is refused (172 -> 171 right of
+    200 within one partial room; its pose nearer the truth but fitting the layouts worse), and `python
+    bench/rejection.py` rejects the same 56 of 59 wrong poses. The refined pose is kept if at least as many
+    points fit it as fitted the original. With ``fix_rotation`` only the translation moves.
     Returns (pose, whether it was refined).
     """
     if config.refine_iterations <= 0:

@@ -4,7 +4,9 @@ confident registrations, the layouts fused into one plan."""
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import threading
+from collections.abc import Iterable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -212,7 +214,7 @@ def reconstruct(
                     if progress is not None:
                         progress(1)
                     continue
-                ahead.start([p for p in order[n:] if pairs != RANKED_PAIRS or tally.needed(*p)])
+                ahead.start(p for p in order[n:] if pairs != RANKED_PAIRS or tally.needed(*p))
                 estimate = ahead.result((i, j))
                 estimates[(i, j)] = estimate
                 tally.add(i, j, estimate.registration)
@@ -333,12 +335,12 @@ class _PairsAhead:
         if self._pool is not None:
             self._pool.shutdown(wait=True)
 
-    def start(self, upcoming: list[tuple[int, int]]) -> None:
+    def start(self, upcoming: Iterable[tuple[int, int]]) -> None:
         """Start the first ``width`` pairs of ``upcoming`` (the pairs still needed, in order) that are not
         started yet."""
         if self._pool is None:
             return
-        for pair in upcoming[: self._width]:
+        for pair in itertools.islice(upcoming, self._width):
             if pair not in self._started:
                 self._started[pair] = self._pool.submit(self._register, *pair)
 
